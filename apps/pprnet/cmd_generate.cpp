@@ -19,6 +19,8 @@ struct Args {
   std::vector<std::string> parts, objects;
   std::string mesh, units = "m", symmetry = "none", poseutils, mix;
   std::string out, camera, noise = "default", shard = "0/1", tote, prefix = "scene";
+  std::string pile = "scatter";
+  double layers = 3.0;
   int64_t scenes = 0;
   int max_instances = 30;
   uint64_t seed = 0;
@@ -56,6 +58,10 @@ void run(const Args& a) {
   if (!a.camera.empty()) o.camera = pprnet::io::read_camera_params(a.camera);
   data::parse_noise_spec(a.noise, o.noise, o.sensor);
   if (!a.tote.empty()) data::parse_tote_spec(a.tote, o.pile.tote);
+  o.pile_mode = data::parse_pile_mode(a.pile);
+  o.bulk.layers = a.layers;
+  o.bulk_keep_tote = !a.tote.empty();
+  o.bulk_keep_camera = !a.camera.empty();
   o.render_tote = !a.no_tote;
   o.name_prefix = a.prefix;
   o.shard = data::parse_shard(a.shard);
@@ -105,6 +111,14 @@ void setup(CLI::App& root) {
                   "shadow_side, quantize)")
       ->capture_default_str();
   cmd->add_option("--tote", a->tote, "Tote inner size LxWxH in metres (default 0.6x0.4x0.2)");
+  cmd->add_option("--pile", a->pile,
+                  "Pile mode: scatter (the tote as given) | bulk (tens of parts heaped several "
+                  "layers deep: tote sized to the parts and --max-instances, camera re-placed "
+                  "above it, unless --tote / --camera are given; docs/sim.md)")
+      ->capture_default_str();
+  cmd->add_option("--layers", a->layers,
+                  "Bulk piles: how many times the parts' flat footprints cover the tote floor")
+      ->capture_default_str();
   cmd->add_flag("--no-tote-render", a->no_tote, "Do not render the tote (physics keeps it)");
   cmd->add_option("--prefix", a->prefix, "Scene name prefix (PREFIX_CCCC_KKK)")
       ->capture_default_str();

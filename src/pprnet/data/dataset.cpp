@@ -24,7 +24,7 @@ constexpr const char* kFormatName = "pprnet-sileane";
 // The dataset's own entries (removed by ExistingOutput::kOverwrite).
 const char* const kLayoutEntries[] = {
     "depth",    "depth_gt",       "segmentation",      "gt",          "objects", "rgb",
-    "mesh.ply", "poseutils.json", "camera_params.txt", "dataset.json"};
+    "mesh.ply", "poseutils.json", "camera_params.txt", "dataset.json", "empty", "empty_gt"};
 const char* const kImageFolders[] = {"depth", "depth_gt", "segmentation"};
 
 std::string join(const std::string& a, const std::string& b) { return (fs::path(a) / b).string(); }
@@ -241,6 +241,8 @@ SileaneDatasetWriter::SileaneDatasetWriter(std::string dir, DatasetManifest mani
   make_dirs(dir_);
   for (const char* sub : kImageFolders) make_dirs(join(dir_, sub));
   make_dirs(join(dir_, "gt"));
+  make_dirs(join(dir_, "empty"));
+  make_dirs(join(dir_, "empty_gt"));
   for (const auto& obj : objects) {
     const std::string odir = join(join(dir_, "objects"), obj.name);
     make_dirs(odir);
@@ -300,6 +302,34 @@ void SileaneDatasetWriter::write_scene(const SceneRecord& s) const {
     for (const auto& f : files) rename_or_throw(f.tmp, f.final_path);
   } catch (...) {
     for (const auto& f : files) remove_quietly(f.tmp);
+    throw;
+  }
+}
+
+bool SileaneDatasetWriter::has_empty(const std::string& name) const {
+  return is_regular(join(join(dir_, "empty"), name + ".PNG")) &&
+         is_regular(join(join(dir_, "empty_gt"), name + ".PNG"));
+}
+
+void SileaneDatasetWriter::write_empty(const std::string& name, const DepthImage& depth,
+                                       const DepthImage& depth_gt) const {
+  check_scene_name(name);
+  for (const DepthImage* d : {&depth, &depth_gt})
+    PPRNET_CHECK(d->width == camera_.width && d->height == camera_.height,
+                 "empty bin {}: image is {}x{}, the dataset camera is {}x{}", name, d->width,
+                 d->height, camera_.width, camera_.height);
+  const std::string file = name + ".PNG";
+  const std::string a_tmp = join(join(dir_, "empty"), "." + file + ".tmp");
+  const std::string b_tmp = join(join(dir_, "empty_gt"), "." + file + ".tmp");
+  try {
+    io::write_png16(a_tmp, io::encode_depth_image(depth, camera_.clip_start, camera_.clip_end));
+    io::write_png16(b_tmp, io::encode_depth_image(depth_gt, camera_.clip_start, camera_.clip_end));
+    // The ideal image first: has_empty() needs both, the noisy one completes the pair.
+    rename_or_throw(b_tmp, join(join(dir_, "empty_gt"), file));
+    rename_or_throw(a_tmp, join(join(dir_, "empty"), file));
+  } catch (...) {
+    remove_quietly(a_tmp);
+    remove_quietly(b_tmp);
     throw;
   }
 }
@@ -388,7 +418,43 @@ void check_image_size(const Image16& img, const Camera& cam, const std::string& 
                "{}: image is {}x{}, camera_params.txt says {}x{}", path, img.width, img.height,
                cam.width, cam.height);
 }
+
+// "<prefix>_CCCC_KKK" -> "<prefix>_CCCC" (the cycle); anything else unchanged.
+std::string cycle_stem(const std::string& scene) {
+  const auto us = scene.rfind('_');
+  if (us == std::string::npos || us == 0 || us + 1 == scene.size()) return scene;
+  for (size_t i = us + 1; i < scene.size(); ++i)
+    if (scene[i] < '0' || scene[i] > '9') return scene;
+  return scene.substr(0, us);
+}
+
+std::string existing_png(const std::string& folder, const std::string& stem) {
+  for (const char* ext : {".PNG", ".png"}) {
+    const std::string p = join(folder, stem + ext);
+    if (is_regular(p)) return p;
+  }
+  return {};
+}
 }  // namespace
+
+std::string SileaneDataset::empty_depth_path(const std::string& scene, bool ideal) const {
+  const std::string sub = ideal ? "empty_gt" : "empty";
+  const std::string folder = join(dir_, sub);
+  for (const std::string& stem : {cycle_stem(scene), scene, std::string("empty")}) {
+    std::string p = existing_png(folder, stem);
+    if (!p.empty()) return p;
+  }
+  return existing_png(dir_, sub);  // DIR/empty.PNG (DIR/empty_gt.PNG): one for every scene
+}
+
+std::optional<DepthImage> SileaneDataset::read_empty_depth(const std::string& scene,
+                                                           bool ideal) const {
+  const std::string p = empty_depth_path(scene, ideal);
+  if (p.empty()) return std::nullopt;
+  const Image16 img = io::read_png16(p);
+  check_image_size(img, camera_, p);
+  return io::decode_depth_image(img, camera_.clip_start, camera_.clip_end);
+}
 
 Image16 SileaneDataset::read_depth_raw(const std::string& scene) const {
   const std::string p = depth_path(scene);

@@ -12,6 +12,10 @@
 //   DIR/mesh.ply, DIR/poseutils.json   single-class datasets only, as Siléane
 //                               has them (so the official evaluation tool reads DIR as is)
 //   DIR/dataset.json            the manifest (DatasetManifest)
+//   DIR/empty/CYCLE.PNG         the empty bin of a drop cycle ("<prefix>_CCCC"), noisy
+//                               depth as a user captures it before filling the bin
+//   DIR/empty_gt/CYCLE.PNG      the same, ideal; both written before the cycle's first
+//                               gt file, so every complete scene has its empty bin
 // Image files are written with Siléane's upper-case ".PNG"; readers accept
 // ".PNG" and ".png".
 //
@@ -132,6 +136,13 @@ class SileaneDatasetWriter {
   /// Throws pprnet::Error (bad name, wrong image size, I/O error); on
   /// failure the scene's temporary files are removed and no gt file appears.
   void write_scene(const SceneRecord& scene) const;
+  /// True when both empty-bin images of `name` (a cycle, "<prefix>_CCCC") exist.
+  bool has_empty(const std::string& name) const;
+  /// Writes empty/NAME.PNG (noisy) and empty_gt/NAME.PNG (ideal) atomically
+  /// (temporary files, then renames: empty_gt first, empty last). Throws
+  /// pprnet::Error (bad name, wrong image size, I/O error).
+  void write_empty(const std::string& name, const DepthImage& depth,
+                   const DepthImage& depth_gt) const;
 
   /// Test seam: when set, called after each temporary file of a scene is
   /// written, with its final path; throwing from it simulates a failure
@@ -189,6 +200,17 @@ class SileaneDataset {
   std::vector<io::GtInstance> read_ground_truth(const std::string& scene) const;
   /// Everything of a scene (depth, depth_gt when present, segmentation, gt).
   SceneRecord read_scene(const std::string& scene) const;
+
+  /// The empty bin's depth image for `scene` (noisy, or the ideal one with
+  /// `ideal`): DIR/empty[_gt]/<cycle>.PNG where a scene "<prefix>_CCCC_KKK"
+  /// belongs to the cycle "<prefix>_CCCC" (else the scene's own name), then
+  /// DIR/empty[_gt]/empty.PNG, then DIR/empty.PNG (DIR/empty_gt.PNG): one
+  /// image for every scene of a user's own folder. ".png" is accepted too.
+  /// Empty string when there is none.
+  std::string empty_depth_path(const std::string& scene, bool ideal = false) const;
+  /// That image in metres (0 = no depth); nullopt when there is none. Throws
+  /// pprnet::Error when the file is unreadable or not the camera's size.
+  std::optional<DepthImage> read_empty_depth(const std::string& scene, bool ideal = false) const;
 
  private:
   std::string image_path(const char* sub, const std::string& scene) const;

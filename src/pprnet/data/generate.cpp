@@ -189,6 +189,36 @@ uint64_t cycle_seed(uint64_t seed, int64_t cycle) {
   return splitmix64(splitmix64(seed) ^ splitmix64(static_cast<uint64_t>(cycle) + 1));
 }
 
+std::string cycle_name(const std::string& prefix, int64_t cycle) {
+  return fmt::format("{}_{:04d}", prefix, cycle);
+}
+
+uint64_t empty_noise_seed(uint64_t seed, int64_t cycle) {
+  return splitmix64(cycle_seed(seed, cycle) ^ splitmix64(0xE3971B1E00000000ULL));
+}
+
+const char* to_string(PileMode m) { return m == PileMode::kBulk ? "bulk" : "scatter"; }
+
+PileMode parse_pile_mode(const std::string& text) {
+  if (text == "scatter") return PileMode::kScatter;
+  if (text == "bulk") return PileMode::kBulk;
+  fail("--pile \"{}\": expected scatter or bulk", text);
+}
+
+GenerateOptions resolve_pile_mode(const GenerateOptions& opt, const std::vector<sim::Part>& parts) {
+  GenerateOptions o = opt;
+  if (o.pile_mode != PileMode::kBulk) return o;
+  std::vector<double> weights;
+  for (const auto& s : o.objects) weights.push_back(s.weight);
+  sim::BulkSizingOptions b = o.bulk;
+  b.aspect = sim::image_aspect(o.camera);
+  const sim::ToteOptions given = o.pile.tote;
+  o.pile = sim::bulk_pile_options(parts, weights, o.max_instances, b, o.pile);
+  if (o.bulk_keep_tote) o.pile.tote = given;
+  if (!o.bulk_keep_camera) o.camera = sim::frame_tote(o.pile.tote, o.camera);
+  return o;
+}
+
 uint64_t noise_seed(uint64_t seed, int64_t cycle, int k) {
   return splitmix64(cycle_seed(seed, cycle) ^ splitmix64(0x5EED0000ULL + static_cast<uint64_t>(k)));
 }
@@ -317,7 +347,7 @@ json generation_options_json(const GenerateOptions& o, const std::vector<Resolve
     }
     objs.push_back(std::move(e));
   }
-  return {{"objects", objs},
+  json j = {{"objects", objs},
           {"max_instances", o.max_instances},
           {"name_prefix", o.name_prefix},
           {"camera", io::camera_params_to_string(o.camera)},
@@ -325,6 +355,10 @@ json generation_options_json(const GenerateOptions& o, const std::vector<Resolve
           {"sensor", sensor_json(o.sensor)},
           {"render_tote", o.render_tote},
           {"pile", pile_json(o.pile)}};
+  // Only bulk runs carry the mode: scatter manifests stay as they were.
+  if (o.pile_mode == PileMode::kBulk)
+    j["pile_mode"] = {{"mode", "bulk"}, {"layers", o.bulk.layers}};
+  return j;
 }
 
 // ---------------------------------------------------------------------------
@@ -378,18 +412,21 @@ SceneRecord render_scene(render::Renderer& renderer, const std::vector<int>& mes
 // The generator
 // ---------------------------------------------------------------------------
 
-GenerateReport generate_dataset(const GenerateOptions& opt) {
+GenerateReport generate_dataset(const GenerateOptions& options) {
   const auto t_start = Clock::now();
-  validate(opt);
+  validate(options);
 
   std::vector<ResolvedObject> objects;
   std::set<std::string> names;
-  for (const auto& spec : opt.objects) {
+  for (const auto& spec : options.objects) {
     objects.push_back(resolve_object(spec, static_cast<int>(objects.size())));
     PPRNET_CHECK(names.insert(objects.back().dataset.name).second,
                  "generate: two objects are named \"{}\" (give each class once)",
                  objects.back().dataset.name);
   }
+  std::vector<sim::Part> parts;
+  for (const auto& o : objects) parts.push_back(o.part);
+  const GenerateOptions opt = resolve_pile_mode(options, parts);
 
   DatasetManifest manifest;
   manifest.generator = "pprnet generate";
@@ -420,8 +457,6 @@ GenerateReport generate_dataset(const GenerateOptions& opt) {
   pile.max_instances = K;
   pile.class_weights.clear();
   for (const auto& s : opt.objects) pile.class_weights.push_back(s.weight);
-  std::vector<sim::Part> parts;
-  for (const auto& o : objects) parts.push_back(o.part);
   const TriangleMesh tote = opt.render_tote ? sim::tote_mesh(pile.tote) : TriangleMesh{};
 
   const int hw = std::max(1u, std::thread::hardware_concurrency());
@@ -464,13 +499,22 @@ GenerateReport generate_dataset(const GenerateOptions& opt) {
         const int kc = cycle_size(c);
         int have = 0;
         for (int k = 1; k <= kc; ++k) have += writer.has_scene(scene_name(opt.name_prefix, c, k));
+        const std::string empty_name = cycle_name(opt.name_prefix, c);
+        double rend = 0, noise = 0;
+        if (!writer.has_empty(empty_name)) {
+          // The empty bin, written (synchronously) before any scene of the
+          // cycle is queued: a complete scene always has its empty image.
+          ro.sensor.seed = empty_noise_seed(opt.seed, c);
+          const SceneRecord e = render_scene(renderer, handles, {}, cam, ro, empty_name, &rend, &noise);
+          writer.write_empty(empty_name, e.depth, e.depth_gt);
+        }
         if (have == kc) {
           std::lock_guard<std::mutex> lock(mu);
           report.scenes_skipped += kc;
           progress.tick(kc);
           continue;
         }
-        double physics = 0, rend = 0, noise = 0;
+        double physics = 0;
         int64_t written = 0, skipped = 0, unsettled = 0;
         simulator.reset(cycle_seed(opt.seed, c));
         int last_k = 0;

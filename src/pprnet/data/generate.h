@@ -32,6 +32,7 @@
 #include "pprnet/io/camera_io.h"
 #include "pprnet/render/renderer.h"
 #include "pprnet/render/sensor_model.h"
+#include "pprnet/sim/bulk.h"
 #include "pprnet/sim/pile.h"
 
 #include <cstdint>
@@ -62,6 +63,16 @@ void parse_noise_spec(const std::string& text, bool& noise, render::SensorModelO
 /// "0.6x0.4x0.2") into `tote` (wall unchanged). Throws naming the bad value.
 void parse_tote_spec(const std::string& text, sim::ToteOptions& tote);
 
+/// How piles are made.
+enum class PileMode {
+  kScatter,  ///< `pile` as given (default: up to 30 parts in a 600 × 400 mm tote)
+  kBulk,     ///< heaps: tote, drops (and camera) from the bulk sizing rule (sim/bulk.h)
+};
+/// "scatter" | "bulk".
+const char* to_string(PileMode m);
+/// Parses "scatter" | "bulk"; throws pprnet::Error naming the value.
+PileMode parse_pile_mode(const std::string& text);
+
 struct GenerateOptions {
   std::vector<ObjectSpec> objects;   ///< the classes (class id = position); ≥ 1
   std::string out_dir;               ///< the dataset folder
@@ -76,6 +87,14 @@ struct GenerateOptions {
   /// fields above and the objects' weights.
   sim::PileOptions pile;
   bool render_tote = true;            ///< render the tote (it occludes; segmentation id 0)
+  /// kBulk: the tote and drop settings come from sim::bulk_pile_options
+  /// (aspect = the camera's image aspect) unless `bulk_keep_tote`, and the
+  /// camera's intrinsics are re-placed above the tote (sim::frame_tote)
+  /// unless `bulk_keep_camera` (e.g. Siléane's camera given by the user).
+  PileMode pile_mode = PileMode::kScatter;
+  sim::BulkSizingOptions bulk;     ///< kBulk: layers (aspect is taken from the camera)
+  bool bulk_keep_tote = false;    ///< kBulk: keep pile.tote (the user gave --tote)
+  bool bulk_keep_camera = false;  ///< kBulk: keep `camera` where it is (the user gave --camera)
   std::string name_prefix = "scene";  ///< scene names "<prefix>_CCCC_KKK"
   Shard shard;
   ExistingOutput existing = ExistingOutput::kRefuse;
@@ -88,6 +107,12 @@ struct GenerateOptions {
 /// folder, threads or progress).
 nlohmann::json generation_options_json(const GenerateOptions& opt,
                                        const std::vector<ResolvedObject>& objects);
+
+/// `opt` with the pile mode applied: for kBulk, pile (tote, drops) and
+/// camera as described at GenerateOptions::pile_mode, for the classes'
+/// `parts` (in class order); kScatter: `opt` unchanged. generate_dataset
+/// calls it; the manifest records the result.
+GenerateOptions resolve_pile_mode(const GenerateOptions& opt, const std::vector<sim::Part>& parts);
 
 /// Timings are wall-clock seconds summed over workers.
 struct GenerateReport {
@@ -113,10 +138,14 @@ GenerateReport generate_dataset(const GenerateOptions& opt);
 
 /// Scene name of state k of cycle c.
 std::string scene_name(const std::string& prefix, int64_t cycle, int k);
+/// Name of cycle c's empty-bin images ("<prefix>_CCCC": empty/NAME.PNG).
+std::string cycle_name(const std::string& prefix, int64_t cycle);
 
 /// Seeds derived from the master seed (SplitMix64 mixing).
 uint64_t cycle_seed(uint64_t seed, int64_t cycle);
 uint64_t noise_seed(uint64_t seed, int64_t cycle, int k);
+/// Sensor-noise seed of cycle c's empty-bin image.
+uint64_t empty_noise_seed(uint64_t seed, int64_t cycle);
 
 // ---------------------------------------------------------------------------
 // Rendering one scene from given poses (pprnet render, and the generator).
