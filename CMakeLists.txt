@@ -43,7 +43,7 @@ pprnet_module(data     DEPS pprnet_cloud pprnet_render pprnet_sim pprnet_io pprn
 pprnet_module(cluster  DEPS pprnet_geometry)
 pprnet_module(registration DEPS pprnet_geometry)
 pprnet_module(grasp    DEPS pprnet_geometry)
-pprnet_module(baseline DEPS pprnet_cloud pprnet_io pprnet_geometry pprnet_registration pprnet_opencv)
+pprnet_module(baseline DEPS pprnet_data pprnet_cloud pprnet_io pprnet_geometry pprnet_registration pprnet_opencv)
 if(PPRNET_WITH_TORCH)
   # Ops register themselves with the dispatcher from static initialisers:
   # a shared library keeps the linker from dropping them.

@@ -30,15 +30,18 @@ last=${last%.json}
 MODEL="models/$PART/model.ckpt"
 if [ -f "$MODEL" ] && "$BIN" predict --help >/dev/null 2>&1; then
   echo "demo: detecting with PPR-Net ($MODEL)"
-  "$BIN" predict --model "$MODEL" --dataset "$OUT/scenes" --out "$OUT/results"
+  # The bin is removed as a user would: with the empty bin's capture, taken
+  # before the parts were dropped (the generator writes it: scenes/empty/).
+  "$BIN" predict --model "$MODEL" --dataset "$OUT/scenes" --out "$OUT/results" --crop empty-bin
+  cycle=${last%_*}
   "$BIN" predict --model "$MODEL" --depth "$OUT/scenes/depth/$last.PNG" \
-    --camera "$OUT/scenes/camera_params.txt" --seg "$OUT/scenes/segmentation/$last.PNG" \
+    --camera "$OUT/scenes/camera_params.txt" --empty-bin "$OUT/scenes/empty/$cycle.PNG" \
     --out "$OUT/$last.result.json" \
     --overlay "$OUT/overlay.png"
   method="PPR-Net"
 elif "$BIN" baseline ppf --help >/dev/null 2>&1; then
   echo "demo: no shipped model for '$PART' yet; detecting with the PPF baseline"
-  "$BIN" baseline ppf --icp --dataset "$OUT/scenes" --out "$OUT/results"
+  "$BIN" baseline ppf --icp --dataset "$OUT/scenes" --out "$OUT/results" --crop empty-bin
   method="PPF baseline"
 else
   echo "demo: no detector available in this build" >&2

@@ -1,34 +1,19 @@
 // pprnet baseline ppf — the PPF (Drost) baseline over a dataset, one
 // Siléane results file per scene (pprnet/baseline/run_dataset.h).
 #include "command.h"
+#include "crop_cli.h"
 #include "pprnet/baseline/run_dataset.h"
 #include "pprnet/core/error.h"
 
 #include <cstdio>
 #include <memory>
-#include <sstream>
 
 namespace {
 
 struct BaselineCli {
   pprnet::baseline::PpfRunOptions opts;
-  std::string bin_box;
+  pprnet::cli::CropCli crop;
 };
-
-Eigen::AlignedBox3d parse_box(const std::string& text) {
-  std::vector<double> v;
-  std::stringstream s(text);
-  for (std::string tok; std::getline(s, tok, ',');) {
-    try {
-      v.push_back(std::stod(tok));
-    } catch (const std::exception&) {
-      pprnet::fail("--bin-box '{}': '{}' is not a number", text, tok);
-    }
-  }
-  PPRNET_CHECK(v.size() == 6 && v[0] < v[3] && v[1] < v[4] && v[2] < v[5],
-               "--bin-box '{}': expected x0,y0,z0,x1,y1,z1 (metres) with min < max", text);
-  return Eigen::AlignedBox3d(pprnet::Vec3(v[0], v[1], v[2]), pprnet::Vec3(v[3], v[4], v[5]));
-}
 
 void setup(CLI::App& root) {
   auto* base = pprnet::cli::subcommand(root, "baseline", "Baseline methods");
@@ -58,11 +43,12 @@ void setup(CLI::App& root) {
   cmd->add_option("--scene-step", p.relative_scene_sample_step,
                   "Fraction of scene points used as reference points")->capture_default_str();
   cmd->add_option("--angles", p.num_angles, "PPF angle bins")->capture_default_str();
-  cmd->add_option("--bin-box", c->bin_box,
-                  "Keep points in x0,y0,z0,x1,y1,z1 (world, metres); default: the tote of "
-                  "dataset.json, else everything above the floor");
+  pprnet::cli::add_crop_options(cmd, c->crop,
+                                "empty-bin (the dataset's empty/ captures), as PPR-Net gets; "
+                                "bin-box without a box: the tote of dataset.json, else "
+                                "everything above the floor");
   cmd->callback([c] {
-    if (!c->bin_box.empty()) c->opts.box_world = parse_box(c->bin_box);
+    c->opts.crop = pprnet::cli::crop_spec(c->crop, pprnet::cloud::CropKind::EmptyBin);
     const auto r = pprnet::baseline::run_ppf_on_dataset(c->opts);
     std::printf("%lld scenes, %lld detections -> %s (training %.1f s, detection %.1f s%s)\n",
                 static_cast<long long>(r.scenes), static_cast<long long>(r.detections),

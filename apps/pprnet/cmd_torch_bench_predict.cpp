@@ -1,6 +1,7 @@
 // pprnet bench predict — end-to-end prediction timings per step
 // (pprnet/infer/predict_bench.h does the work).
 #include "command.h"
+#include "crop_cli.h"
 #include "pprnet/infer/predict_bench.h"
 
 #include <nlohmann/json.hpp>
@@ -12,6 +13,7 @@ namespace {
 
 struct BenchPredictCli {
   pprnet::infer::PredictBenchOptions opts;
+  pprnet::cli::CropCli crop;
   bool json = false;
 };
 
@@ -42,7 +44,9 @@ void setup(CLI::App& root) {
       ->capture_default_str();
   cmd->add_flag("--icp", c->opts.predict.icp, "Include ICP refinement");
   cmd->add_flag("--json", c->json, "Print one JSON object");
+  pprnet::cli::add_crop_options(cmd, c->crop, "empty-bin (the dataset's empty/ captures)");
   cmd->callback([c] {
+    c->opts.crop = pprnet::cli::crop_spec(c->crop, pprnet::cloud::CropKind::EmptyBin);
     const auto r = pprnet::infer::run_predict_benchmark(c->opts);
     if (c->json)
       std::printf("%s\n", pprnet::infer::to_json(r).dump(2).c_str());

@@ -2,7 +2,9 @@
 // point cloud file) or on every scene of a dataset (docs/predict.md).
 // Thin: options → infer::PredictOptions, library calls, files out.
 #include "command.h"
+#include "crop_cli.h"
 #include "pprnet/core/error.h"
+#include "pprnet/core/log.h"
 #include "pprnet/infer/dataset_predict.h"
 #include "pprnet/infer/overlay.h"
 #include "pprnet/infer/point_file.h"
@@ -21,10 +23,10 @@
 namespace {
 
 struct PredictCli {
-  std::string model, depth, camera, cloud, out, overlay, seg, empty_bin, bin_box, dataset, objects;
+  std::string model, depth, camera, cloud, out, overlay, seg, dataset, objects;
+  pprnet::cli::CropCli crop;
   pprnet::infer::PredictOptions opt;
   bool icp = false, no_pick = false, ideal_depth = false, overlays = false, quiet = false;
-  std::string crop = "segmentation";
   int64_t scenes = -1;
   int threads = 0;
 };
@@ -52,8 +54,8 @@ void run_predict(PredictCli& c) {
     o.dataset_dir = c.dataset;
     o.out_dir = c.out;
     o.predict = c.opt;
-    o.crop = c.bin_box.empty() ? c.crop : "bin-box";
-    if (!c.bin_box.empty()) o.box_world = infer::parse_box(c.bin_box);
+    PPRNET_CHECK(c.seg.empty(), "--seg is for --depth; with --dataset say --crop oracle-segmentation");
+    o.crop = cli::crop_spec(c.crop, cloud::CropKind::EmptyBin);
     o.use_ideal_depth = c.ideal_depth;
     o.max_scenes = c.scenes;
     o.overlays = c.overlays;
@@ -79,27 +81,39 @@ void run_predict(PredictCli& c) {
                  "depth image {} is {}x{} but camera {} says {}x{}", c.depth, raw.width, raw.height,
                  c.camera, cam.width, cam.height);
     depth = io::decode_depth_image(raw, cam.clip_start, cam.clip_end);
+    // One scene: no crop unless the user gives what it needs (an empty-bin
+    // capture, a box, or — as an oracle — a segmentation image).
+    const data::CropSpec spec = cli::crop_spec(
+        c.crop, c.seg.empty() ? cloud::CropKind::None : cloud::CropKind::OracleSegmentation);
     cloud::CropOptions crop;
     Image16 seg;
     DepthImage reference;
-    const int modes = !c.seg.empty() + !c.empty_bin.empty() + !c.bin_box.empty();
-    PPRNET_CHECK(modes <= 1, "give at most one of --seg, --empty-bin, --bin-box");
-    if (!c.seg.empty()) {
-      seg = io::read_png16(c.seg);
-      crop.mode = cloud::CropOptions::Mode::Segmentation;
-    } else if (!c.empty_bin.empty()) {
-      const Image16 eb = io::read_png16(c.empty_bin);
-      PPRNET_CHECK(eb.width == cam.width && eb.height == cam.height,
-                   "empty-bin depth {} is {}x{} but the camera is {}x{}", c.empty_bin, eb.width,
-                   eb.height, cam.width, cam.height);
-      reference = io::decode_depth_image(eb, cam.clip_start, cam.clip_end);
-      crop.mode = cloud::CropOptions::Mode::ReferenceDepth;
-      crop.reference = &reference;
-    } else if (!c.bin_box.empty()) {
-      crop.mode = cloud::CropOptions::Mode::BinBox;
-      crop.box_world = infer::parse_box(c.bin_box);
+    switch (spec.kind) {
+      case cloud::CropKind::None: break;
+      case cloud::CropKind::OracleSegmentation:
+        PPRNET_CHECK(!c.seg.empty(), "--crop oracle-segmentation needs --seg PNG");
+        seg = io::read_png16(c.seg);
+        crop.mode = cloud::CropOptions::Mode::Segmentation;
+        break;
+      case cloud::CropKind::EmptyBin:
+        PPRNET_CHECK(!spec.empty_bin_file.empty(), "--crop empty-bin needs --empty-bin PNG");
+        reference = data::read_empty_bin_reference(spec.empty_bin_file, cam,
+                                                   spec.reference_median_radius);
+        crop.mode = cloud::CropOptions::Mode::ReferenceDepth;
+        crop.reference = &reference;
+        crop.reference_margin = spec.reference_margin;
+        break;
+      case cloud::CropKind::BinBox:
+        PPRNET_CHECK(!spec.box_world.isEmpty(), "--crop bin-box needs --bin-box BOX");
+        crop.mode = cloud::CropOptions::Mode::BinBox;
+        crop.box_world = spec.box_world;
+        break;
     }
+    PPRNET_CHECK(c.seg.empty() || spec.kind == cloud::CropKind::OracleSegmentation,
+                 "--seg is the ground-truth mask: it goes with --crop oracle-segmentation only");
     r = predictor.predict_depth(depth, cam, c.opt, crop, seg.empty() ? nullptr : &seg);
+    if (r.cloud_points == 0)
+      log::warn("{}: the crop ({}) left no point: no detection", c.depth, cloud::to_string(spec.kind));
   } else {
     cloud::PointCloud pc;
     pc.points = infer::read_point_file(c.cloud);
@@ -150,12 +164,11 @@ void setup(CLI::App& root) {
                   "Largest allowed rise of the violating fraction over the clustered pose")
       ->capture_default_str();
   cmd->add_flag("--no-pick-order", c->no_pick, "Skip the pick-order planning");
-  cmd->add_option("--seg", c->seg, "Segmentation PNG: keep pixels with id > 0");
-  cmd->add_option("--empty-bin", c->empty_bin,
-                  "Depth PNG of the empty bin: keep pixels nearer than it by 4 mm");
-  cmd->add_option("--bin-box", c->bin_box, "Keep points in x0,y0,z0,x1,y1,z1 (world, metres)");
-  cmd->add_option("--crop", c->crop, "With --dataset: segmentation | none (or --bin-box)")
-      ->capture_default_str();
+  cmd->add_option("--seg", c->seg,
+                  "Ground-truth segmentation PNG (ORACLE, ablations): keep pixels with id > 0");
+  pprnet::cli::add_crop_options(cmd, c->crop,
+                                "--dataset: empty-bin (the dataset's empty/ captures); --depth: "
+                                "none unless --empty-bin/--bin-box/--seg is given");
   cmd->add_flag("--ideal-depth", c->ideal_depth, "With --dataset: use depth_gt");
   cmd->add_option("--scenes", c->scenes, "With --dataset: first N scenes (-1: all)")
       ->capture_default_str();

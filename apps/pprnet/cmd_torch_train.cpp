@@ -13,6 +13,7 @@ namespace {
 void setup(CLI::App& root) {
   auto* cmd = pprnet::cli::subcommand(root, "train", "Train PPR-Net on a dataset (Siléane layout)");
   auto o = std::make_shared<pprnet::train::TrainOptions>();
+  auto crop = std::make_shared<std::string>(pprnet::cloud::to_string(o->samples.crop));
   cmd->add_option("--data", o->data_dir, "Training dataset folder")->required();
   cmd->add_option("--val", o->val_dir, "Validation dataset folder (validation loss each epoch)");
   cmd->add_option("--out", o->out_dir, "Run folder (checkpoints, metrics, curve)")->required();
@@ -27,6 +28,18 @@ void setup(CLI::App& root) {
   cmd->add_option("--decay-epochs", o->decay_epochs, "Epochs between decays")
       ->capture_default_str();
   cmd->add_flag("--resume", o->resume, "Continue the run in --out from its last.ckpt");
+  cmd->add_option("--init-from", o->init_from,
+                  "Start from this checkpoint's weights (fine-tuning; fresh optimiser)");
+  cmd->add_option("--crop", *crop,
+                  "How the bin is removed: empty-bin (the dataset's empty/ captures) | none | "
+                  "oracle-segmentation (ground truth, ablations)")
+      ->capture_default_str();
+  cmd->add_option("--uncropped-fraction", o->samples.uncropped_fraction,
+                  "With --crop empty-bin: share of the scenes left uncropped")
+      ->capture_default_str();
+  cmd->add_option("--empty-bin-margin", o->samples.reference_margin,
+                  "empty-bin: keep pixels at least this much nearer than the empty bin (m)")
+      ->capture_default_str();
   cmd->add_option("--checkpoint-every", o->checkpoint_every, "Steps between last.ckpt writes")
       ->capture_default_str();
   cmd->add_option("--max-steps", o->max_steps, "Stop after this many steps (-1: all epochs)")
@@ -59,7 +72,8 @@ void setup(CLI::App& root) {
   cmd->add_option("--rank", o->distributed.rank, "This process's rank")->capture_default_str();
   cmd->add_option("--master", o->distributed.master, "HOST:PORT of rank 0's rendezvous store")
       ->capture_default_str();
-  cmd->callback([o] {
+  cmd->callback([o, crop] {
+    o->samples.crop = pprnet::cloud::parse_crop_kind(*crop);
     const auto r = pprnet::train::train(*o);
     if (o->distributed.rank != 0) return;
     std::printf("trained %lld steps (from %lld) in %s, %.2f samples/s per process\n",

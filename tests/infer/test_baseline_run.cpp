@@ -21,6 +21,7 @@ TEST(PpfOnDataset, WritesOneResultsFilePerSceneInsideTheTote) {
   o.ppf.model_points = 300;
   o.ppf.max_results = 5;
   o.progress = false;
+  o.crop.kind = cloud::CropKind::BinBox;  // no box given: the tote's
   const PpfRunReport r = run_ppf_on_dataset(o);
   EXPECT_EQ(r.scenes, 2);
   EXPECT_FALSE(r.used_floor_only);  // the tote comes from dataset.json

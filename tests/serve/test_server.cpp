@@ -197,6 +197,63 @@ TEST_F(ServerTest, MultipartAndPointRequests) {
   EXPECT_EQ(body_of(r2).at("cloud_points"), 100);
 }
 
+// The bin is removed with what a cell has: its empty-bin capture or a box.
+TEST_F(ServerTest, DepthRequestsCropWithTheEmptyBinOrABox) {
+  const Camera cam = test_camera();
+  // The empty bin: the floor at 1.4 m everywhere; the scene adds a 20×15 patch.
+  DepthImage floor(cam.width, cam.height, 1, 1.4f);
+  const fs::path p = fs::temp_directory_path() / ("pprnet_serve_empty_" + std::to_string(::getpid()) + ".png");
+  io::write_png16(p.string(), io::encode_depth_image(floor, cam.clip_start, cam.clip_end));
+  std::ifstream in(p, std::ios::binary);
+  const std::string empty((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  fs::remove(p);
+  json req = {{"depth_png_base64", base64_encode(depth_png_bytes(cam))},
+              {"camera_params", io::camera_params_to_string(cam)},
+              {"empty_bin_png_base64", base64_encode(empty)}};
+  auto r = client().Post("/predict", req.dump(), "application/json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+  EXPECT_EQ(body_of(r).at("cloud_points"), 20 * 15);
+  EXPECT_EQ(body_of(r).at("crop"), "empty-bin");
+
+  // "crop": "none" keeps every pixel even with an empty-bin image given.
+  req["crop"] = "none";
+  r = client().Post("/predict", req.dump(), "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(body_of(r).at("cloud_points"), cam.width * cam.height);
+
+  // A box that holds no point: zero detections and a warning, not an error.
+  json box_req = {{"depth_png_base64", base64_encode(depth_png_bytes(cam))},
+                  {"camera_params", io::camera_params_to_string(cam)},
+                  {"bin_box", {10, 10, 10, 11, 11, 11}}};
+  r = client().Post("/predict", box_req.dump(), "application/json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+  EXPECT_EQ(body_of(r).at("cloud_points"), 0);
+  EXPECT_TRUE(body_of(r).at("detections").empty());
+  EXPECT_FALSE(body_of(r).at("warnings").empty());
+
+  // An empty-bin image of another size, an oracle crop, a crop without its input: 400.
+  json bad = req;
+  bad.erase("crop");
+  bad["empty_bin_png_base64"] = base64_encode(depth_png_bytes(cam, cam.width / 2));
+  r = client().Post("/predict", bad.dump(), "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 400) << r->body;
+  EXPECT_NE(body_of(r).at("error").get<std::string>().find("empty-bin"), std::string::npos);
+  json oracle = box_req;
+  oracle["crop"] = "oracle-segmentation";
+  r = client().Post("/predict", oracle.dump(), "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 400) << r->body;
+  json nothing = {{"depth_png_base64", base64_encode(depth_png_bytes(cam))},
+                  {"camera_params", io::camera_params_to_string(cam)},
+                  {"crop", "empty-bin"}};
+  r = client().Post("/predict", nothing.dump(), "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 400) << r->body;
+}
+
 TEST_F(ServerTest, BadRequestsGet4xxWithAnError) {
   auto expect_error = [](const httplib::Result& r, int status, const std::string& needle) {
     ASSERT_TRUE(r);

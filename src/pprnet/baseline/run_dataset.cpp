@@ -71,8 +71,10 @@ PpfRunReport run_ppf_on_dataset(const PpfRunOptions& o) {
     mesh_paths.push_back((dir / "mesh.ply").string());
   }
   PpfRunReport rep;
-  if (o.box_world) {
-    rep.box_world = *o.box_world;
+  data::CropSpec spec = o.crop;
+  if (spec.kind != cloud::CropKind::BinBox) {
+  } else if (!spec.box_world.isEmpty()) {
+    rep.box_world = spec.box_world;
   } else if (tote_box) {
     rep.box_world = *tote_box;
   } else {
@@ -80,6 +82,9 @@ PpfRunReport run_ppf_on_dataset(const PpfRunOptions& o) {
         Eigen::AlignedBox3d(Vec3(-1e3, -1e3, o.floor_margin), Vec3(1e3, 1e3, o.height_above_floor));
     rep.used_floor_only = true;
   }
+  if (spec.kind == cloud::CropKind::BinBox) spec.box_world = rep.box_world;
+  const data::SileaneDataset ds(o.dataset_dir);
+  data::SceneCropper cropper(ds, spec);
 
   // Scenes: gt/NAME.json, sorted.
   const fs::path gt = dir / "gt";
@@ -105,9 +110,6 @@ PpfRunReport run_ppf_on_dataset(const PpfRunOptions& o) {
   fs::create_directories(o.out_dir, ec);
   PPRNET_CHECK(fs::is_directory(o.out_dir), "cannot create the output folder {}: {}", o.out_dir,
                ec.message());
-  cloud::CropOptions crop;
-  crop.mode = cloud::CropOptions::Mode::BinBox;
-  crop.box_world = rep.box_world;
   Progress progress("baseline ppf", static_cast<int64_t>(names.size()), "scenes");
   progress.set_enabled(o.progress);
   for (const auto& name : names) {
@@ -116,7 +118,8 @@ PpfRunReport run_ppf_on_dataset(const PpfRunOptions& o) {
                  "scene {}: depth is {}x{} but the camera is {}x{}", name, raw.width, raw.height,
                  cam.width, cam.height);
     const DepthImage depth = io::decode_depth_image(raw, cam.clip_start, cam.clip_end);
-    const cloud::PointCloud pc = cloud::depth_to_cloud(depth, cam, crop);
+    const data::SceneCrop& crop = cropper.for_scene(name);
+    const cloud::PointCloud pc = cloud::depth_to_cloud(depth, cam, crop.options, crop.segmentation());
     t0 = Clock::now();
     std::vector<io::Detection> all;
     for (size_t c = 0; c < detectors.size(); ++c) {

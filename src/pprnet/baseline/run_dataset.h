@@ -4,9 +4,10 @@
 // directly by `pprnet eval`.
 //
 // Per scene: the noisy depth (DIR/depth/NAME.PNG) → camera-frame points →
-// background removed WITHOUT the segmentation image (that would be an
-// oracle the baseline does not get):
-//   - a world-frame bin box when given (`box_world`), else
+// background removed by the crop PPR-Net gets in the same comparison
+// (`crop`, data/scene_crop.h; default empty-bin), never the ground truth
+// unless asked for by name (oracle-segmentation, ablations). With
+// crop bin-box and no box given, the box is
 //   - for a dataset written by pprnet (DIR/dataset.json with
 //     options.pile.tote): the tote's inner volume shrunk by `wall_margin`
 //     from every wall, from `floor_margin` above the floor (z = 0) up to
@@ -17,10 +18,10 @@
 // mesh.ply, or DIR/mesh.ply for a single-class dataset; seconds per class)
 // detects in every scene; detections of every class are written together,
 // each with its "class" (class id = position in the manifest's classes).
-// io-level reading only (no dependency on the data module).
 #pragma once
 
 #include "pprnet/baseline/ppf.h"
+#include "pprnet/data/scene_crop.h"
 
 #include <Eigen/Geometry>
 
@@ -36,7 +37,9 @@ struct PpfRunOptions {
   std::string out_dir;                           ///< created when absent; files written atomically
   PpfOptions ppf;                                ///< ppf.icp, ppf.max_results, ...
   int64_t max_scenes = -1;                       ///< first N scenes by name; < 0: all
-  std::optional<Eigen::AlignedBox3d> box_world;  ///< explicit bin box (world, metres)
+  /// The crop (kind, empty-bin file and margin, box). For bin-box with an
+  /// empty box, the box comes from the tote (see above).
+  data::CropSpec crop;
   double wall_margin = 0.01;                     ///< metres kept away from the tote walls
   double floor_margin = 0.005;                   ///< metres above the floor
   double height_above_floor = 1.0;               ///< top of the kept region, metres above the floor
@@ -48,8 +51,8 @@ struct PpfRunReport {
   int64_t detections = 0;
   double train_s = 0;             ///< model tables, all classes
   double detect_s = 0;            ///< summed over scenes
-  Eigen::AlignedBox3d box_world;  ///< the region kept (world frame)
-  bool used_floor_only = false;   ///< no tote known: only the floor cut
+  Eigen::AlignedBox3d box_world;  ///< bin-box: the region kept (world frame)
+  bool used_floor_only = false;   ///< bin-box, no tote known: only the floor cut
 };
 
 /// Runs the baseline; throws pprnet::Error naming the file at fault.

@@ -1,6 +1,7 @@
 #include "pprnet/cloud/point_cloud.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/core/log.h"
 
 #include <algorithm>
 #include <cmath>
@@ -52,6 +53,78 @@ PointCloud depth_to_cloud(const DepthImage& depth, const Camera& cam, const Crop
       if (crop.mode == Mode::BinBox && !crop.box_world.contains(T * p)) continue;
       out.points.push_back(p.cast<float>());
       out.pixel.push_back(y * depth.width + x);
+    }
+  }
+  return out;
+}
+
+CropKind parse_crop_kind(const std::string& text) {
+  if (text == "empty-bin") return CropKind::EmptyBin;
+  if (text == "bin-box") return CropKind::BinBox;
+  if (text == "none") return CropKind::None;
+  if (text == "oracle-segmentation") return CropKind::OracleSegmentation;
+  if (text == "segmentation") {
+    log::warn("crop 'segmentation' is the ground-truth mask, an oracle no user has; "
+              "say 'oracle-segmentation' (ablations only)");
+    return CropKind::OracleSegmentation;
+  }
+  fail("crop '{}': expected empty-bin, bin-box, none or oracle-segmentation", text);
+}
+
+const char* to_string(CropKind kind) {
+  switch (kind) {
+    case CropKind::EmptyBin: return "empty-bin";
+    case CropKind::BinBox: return "bin-box";
+    case CropKind::None: return "none";
+    case CropKind::OracleSegmentation: return "oracle-segmentation";
+  }
+  return "?";
+}
+
+DepthImage empty_bin_reference(const std::vector<const DepthImage*>& captures,
+                               int median_radius) {
+  PPRNET_CHECK(!captures.empty() && captures[0] != nullptr,
+               "empty-bin reference: no capture of the empty bin given");
+  PPRNET_CHECK(median_radius >= 0 && median_radius <= 16,
+               "empty-bin reference: median radius {} outside [0, 16]", median_radius);
+  const int W = captures[0]->width, H = captures[0]->height;
+  for (const DepthImage* c : captures) {
+    PPRNET_CHECK(c != nullptr && c->channels == 1 && c->width == W && c->height == H,
+                 "empty-bin reference: captures differ in size ({}x{} expected)", W, H);
+  }
+  auto valid = [](float z) { return z > 0 && std::isfinite(z); };
+  // 1. median over the captures
+  DepthImage m(W, H, 1, 0.0f);
+  std::vector<float> v;
+  for (size_t p = 0; p < m.data.size(); ++p) {
+    v.clear();
+    for (const DepthImage* c : captures)
+      if (valid(c->data[p])) v.push_back(c->data[p]);
+    if (v.empty()) continue;
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    m.data[p] = v[v.size() / 2];
+  }
+  if (median_radius == 0) return m;
+  // 2. median over the window's valid values
+  const int r = median_radius;
+  DepthImage out(W, H, 1, 0.0f);
+#pragma omp parallel for schedule(static)
+  for (int y = 0; y < H; ++y) {
+    std::vector<float> w;
+    w.reserve(static_cast<size_t>((2 * r + 1) * (2 * r + 1)));
+    for (int x = 0; x < W; ++x) {
+      w.clear();
+      const int y0 = std::max(0, y - r), y1 = std::min(H - 1, y + r);
+      const int x0 = std::max(0, x - r), x1 = std::min(W - 1, x + r);
+      for (int yy = y0; yy <= y1; ++yy)
+        for (int xx = x0; xx <= x1; ++xx) {
+          const float z = m(xx, yy);
+          if (valid(z)) w.push_back(z);
+        }
+      // At least a third of the window's pixels inside the image.
+      if (3 * w.size() < static_cast<size_t>((y1 - y0 + 1) * (x1 - x0 + 1))) continue;
+      std::nth_element(w.begin(), w.begin() + w.size() / 2, w.end());
+      out.data[static_cast<size_t>(y) * W + x] = w[w.size() / 2];
     }
   }
   return out;

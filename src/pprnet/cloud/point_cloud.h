@@ -8,13 +8,24 @@
 // camera frame is what a sensor in a robot cell gives without calibration to
 // the bin, and the scene-rotation augmentation is a rotation about its z.
 //
-// Background removal, three ways (CropOptions::mode):
-// - Segmentation: drop pixels whose instance id is 0 (training: the dataset
-//   has a segmentation image; id 0 = bin and floor).
-// - BinBox: keep points inside an axis-aligned box given in the WORLD frame
-//   (e.g. the tote's inner volume above its floor) — needs the camera pose.
-// - ReferenceDepth: keep pixels that are at least `reference_margin` nearer
-//   than an image of the empty bin taken from the same camera.
+// Background removal (CropOptions::mode). What a user has decides the crop:
+// - ReferenceDepth ("empty-bin", the default of training and inference): an
+//   image of the empty bin from the same camera (one capture or several,
+//   made into a reference by empty_bin_reference: per-pixel median over the
+//   captures, then a median over a small window, which removes most of the
+//   sensor noise and fills small holes); a pixel is kept when it is at least
+//   `reference_margin` nearer than the reference. The margin is small on
+//   purpose: the crop is loose (some floor noise and wall pixels get
+//   through, thin parts lying flat keep their pixels) and the network, trained
+//   on exactly this crop, rejects the background points that remain (their
+//   visibility label is 0; docs/inference.md).
+// - BinBox ("bin-box"): keep points inside an axis-aligned box given in the
+//   WORLD frame (e.g. the tote's inner volume above its floor) — needs the
+//   camera pose.
+// - None ("none"): every valid pixel; the network must reject bin and floor.
+// - Segmentation ("oracle-segmentation"): drop pixels whose instance id is 0
+//   in the dataset's ground-truth segmentation. An ORACLE — no user has it;
+//   kept for ablations only, and named so everywhere.
 #pragma once
 
 #include "pprnet/geometry/types.h"
@@ -22,6 +33,7 @@
 #include "pprnet/io/png_io.h"
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 namespace pprnet::cloud {
@@ -42,9 +54,27 @@ struct CropOptions {
   Eigen::AlignedBox3d box_world;
   /// ReferenceDepth: depth of the empty bin (metres, 0 = no depth), same size as the depth image.
   const DepthImage* reference = nullptr;
-  /// ReferenceDepth: a pixel is kept when it is nearer than the reference by at least this (m).
-  double reference_margin = 0.004;
+  /// ReferenceDepth: a pixel is kept when it is nearer than the reference by
+  /// at least this (m). 2 mm: chosen on validation heaps (docs/inference.md).
+  double reference_margin = 0.002;
 };
+
+/// The crops a command line or a request names (see the header comment).
+enum class CropKind { EmptyBin, BinBox, None, OracleSegmentation };
+/// "empty-bin" | "bin-box" | "none" | "oracle-segmentation" ("segmentation"
+/// is accepted as the old name of the oracle, with a warning). Throws
+/// pprnet::Error naming the text and the choices.
+CropKind parse_crop_kind(const std::string& text);
+const char* to_string(CropKind kind);
+
+/// A reference depth of the empty bin from one or more captures (metres, 0 =
+/// no depth, all of one size): per pixel the median of the captures' valid
+/// depths, then the median of the valid values in a (2r+1)² window
+/// (`median_radius` r; 0 = none) — a pixel with fewer than a third of its
+/// window valid gets no reference (0: such pixels are kept by the crop).
+/// Throws pprnet::Error when there is no capture or sizes differ.
+DepthImage empty_bin_reference(const std::vector<const DepthImage*>& captures,
+                               int median_radius = 2);
 
 /// Back-projects every pixel with a valid depth (finite, > 0, within
 /// [min_depth, max_depth] when those are > 0). `segmentation` is needed for

@@ -3,43 +3,21 @@
 #include "pprnet/core/error.h"
 #include "pprnet/core/progress.h"
 #include "pprnet/data/dataset.h"
+#include "pprnet/data/scene_crop.h"
 #include "pprnet/infer/overlay.h"
 
 #include <fmt/format.h>
 
 #include <chrono>
 #include <filesystem>
-#include <sstream>
 
 namespace pprnet::infer {
 namespace {
 namespace fs = std::filesystem;
 }
 
-Eigen::AlignedBox3d parse_box(const std::string& text) {
-  std::vector<double> v;
-  std::stringstream s(text);
-  for (std::string tok; std::getline(s, tok, ',');) {
-    try {
-      size_t used = 0;
-      v.push_back(std::stod(tok, &used));
-      PPRNET_CHECK(used == tok.size(), "bad number");
-    } catch (const std::exception&) {
-      fail("bin box '{}': '{}' is not a number (expected x0,y0,z0,x1,y1,z1 in metres)", text, tok);
-    }
-  }
-  PPRNET_CHECK(v.size() == 6, "bin box '{}': expected 6 numbers x0,y0,z0,x1,y1,z1 (metres), got {}",
-               text, v.size());
-  Eigen::AlignedBox3d b(Vec3(v[0], v[1], v[2]), Vec3(v[3], v[4], v[5]));
-  PPRNET_CHECK(v[0] < v[3] && v[1] < v[4] && v[2] < v[5],
-               "bin box '{}': each minimum must be below its maximum", text);
-  return b;
-}
-
 DatasetPredictReport predict_dataset(const Predictor& predictor, const DatasetPredictOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
-  PPRNET_CHECK(o.crop == "segmentation" || o.crop == "none" || o.crop == "bin-box",
-               "crop '{}': expected segmentation, none or bin-box", o.crop);
   PPRNET_CHECK(!o.out_dir.empty(), "predict_dataset: no output folder given");
   const data::SileaneDataset ds(o.dataset_dir);
   std::vector<std::string> names = ds.scene_names();
@@ -49,23 +27,16 @@ DatasetPredictReport predict_dataset(const Predictor& predictor, const DatasetPr
   fs::create_directories(o.out_dir, ec);
   PPRNET_CHECK(fs::is_directory(o.out_dir), "cannot create the output folder {}: {}", o.out_dir,
                ec.message());
-  cloud::CropOptions crop;
-  if (o.crop == "segmentation") crop.mode = cloud::CropOptions::Mode::Segmentation;
-  if (o.crop == "bin-box") {
-    crop.mode = cloud::CropOptions::Mode::BinBox;
-    crop.box_world = o.box_world;
-  }
+  data::SceneCropper cropper(ds, o.crop);
   DatasetPredictReport rep;
   Progress progress("predict", static_cast<int64_t>(names.size()), "scenes");
   progress.set_enabled(o.progress);
   for (const auto& name : names) {
     const DepthImage depth = o.use_ideal_depth ? ds.read_depth_gt(name) : ds.read_depth(name);
-    Image16 seg;
-    if (crop.mode == cloud::CropOptions::Mode::Segmentation) seg = ds.read_segmentation(name);
     PredictResult r;
     try {
-      r = predictor.predict_depth(depth, ds.camera(), o.predict, crop,
-                                  seg.empty() ? nullptr : &seg);
+      const data::SceneCrop& crop = cropper.for_scene(name);
+      r = predictor.predict_depth(depth, ds.camera(), o.predict, crop.options, crop.segmentation());
     } catch (const Error& e) {
       fail("scene {}: {}", name, e.what());
     }

@@ -5,12 +5,13 @@
 //
 // Each scene's noisy depth (or depth_gt with use_ideal_depth) goes through
 // Predictor::predict_depth with the dataset's camera. Background removal
-// (`crop`): "segmentation" (default — the trainer's preprocessing: pixels
-// of id 0 are the bin; it uses the dataset's segmentation image, i.e. an
-// oracle bin mask, as the reference does with its "points of the empty bin
-// removed"), "none", or "bin-box" (the given world-frame box).
+// (`crop`, data/scene_crop.h): what a user has — the empty bin's capture
+// (default: the dataset's per-cycle DIR/empty/ image, or one file for all
+// scenes), a world-frame bin box, or nothing; the ground-truth segmentation
+// only as the named oracle (oracle-segmentation, ablations).
 #pragma once
 
+#include "pprnet/data/scene_crop.h"
 #include "pprnet/infer/predictor.h"
 
 #include <cstdint>
@@ -23,8 +24,7 @@ struct DatasetPredictOptions {
   std::string dataset_dir;
   std::string out_dir;  ///< created when absent; files written atomically
   PredictOptions predict;
-  std::string crop = "segmentation";  ///< "segmentation" | "none" | "bin-box"
-  Eigen::AlignedBox3d box_world;      ///< "bin-box": kept region, world frame, metres
+  data::CropSpec crop;                ///< default: empty-bin (the dataset's captures)
   bool use_ideal_depth = false;       ///< depth_gt instead of the noisy depth
   int64_t max_scenes = -1;            ///< first N scenes (by name); < 0: all
   bool progress = true;               ///< progress line (scenes, rate, ETA)
@@ -44,7 +44,5 @@ struct DatasetPredictReport {
 DatasetPredictReport predict_dataset(const Predictor& predictor,
                                      const DatasetPredictOptions& options);
 
-/// Parses "x0,y0,z0,x1,y1,z1" (metres) into a box; throws naming the text.
-Eigen::AlignedBox3d parse_box(const std::string& text);
 
 }  // namespace pprnet::infer

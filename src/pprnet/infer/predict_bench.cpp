@@ -1,5 +1,7 @@
 #include "pprnet/infer/predict_bench.h"
 
+#include "pprnet/data/scene_crop.h"
+
 #include "pprnet/cloud/sample.h"
 #include "pprnet/core/error.h"
 #include "pprnet/data/dataset.h"
@@ -87,19 +89,25 @@ PredictBenchReport run_predict_benchmark(const PredictBenchOptions& o) {
     rep.model = o.model_path;
   }
   rep.preset = pred->config().preset;
+  rep.crop = cloud::to_string(o.crop.kind);
   rep.num_points = pred->config().npoints;
   rep.torch_threads = torch::get_num_threads();
   rep.hardware_threads = static_cast<int>(std::thread::hardware_concurrency());
 
   std::vector<double> pre, net, clu, avg, ref, pick, e2e, pclu, pavg;
   double dets = 0, pinst = 0;
+  // End to end with the crop a user has (o.crop); the perfect-prediction
+  // clustering figures below label the scene's points with the ground truth.
+  data::SceneCropper cropper(ds, o.crop);
   cloud::CropOptions crop;
   crop.mode = cloud::CropOptions::Mode::Segmentation;
   for (const auto& name : names) {
     const DepthImage depth = ds.read_depth(name);
     const Image16 seg = ds.read_segmentation(name);
+    const data::SceneCrop& user_crop = cropper.for_scene(name);
     for (int k = 0; k < o.warmup + o.iters; ++k) {
-      const PredictResult r = pred->predict_depth(depth, ds.camera(), o.predict, crop, &seg);
+      const PredictResult r = pred->predict_depth(depth, ds.camera(), o.predict, user_crop.options,
+                                                  user_crop.segmentation());
       if (k < o.warmup) continue;
       pre.push_back(r.timings.preprocess_ms);
       net.push_back(r.timings.network_ms);
@@ -158,6 +166,7 @@ nlohmann::json to_json(const PredictBenchReport& r) {
   nlohmann::json j = r.median.to_json();
   j["model"] = r.model;
   j["preset"] = r.preset;
+  j["crop"] = r.crop;
   j["num_points"] = r.num_points;
   j["scenes"] = r.scenes;
   j["runs"] = r.runs;

@@ -16,6 +16,7 @@
 // report gives medians over all timed runs.
 #pragma once
 
+#include "pprnet/data/scene_crop.h"
 #include "pprnet/infer/detect.h"
 
 #include <nlohmann/json_fwd.hpp>
@@ -35,12 +36,14 @@ struct PredictBenchOptions {
   int warmup = 1;
   int threads = 0;         ///< torch threads (0: default)
   PredictOptions predict;  ///< ICP off by default ("without refinement")
+  data::CropSpec crop;     ///< the bin removal timed end to end (default: empty-bin)
   uint64_t seed = 1;
 };
 
 struct PredictBenchReport {
   std::string model;  ///< path, or "untrained <preset>"
   std::string preset;
+  std::string crop;   ///< the crop timed (cloud::to_string)
   int64_t num_points = 0;
   int scenes = 0, runs = 0;
   PredictTimings median;  ///< medians over runs, ms

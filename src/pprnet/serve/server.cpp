@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cmath>
 #include <cctype>
 #include <filesystem>
 #include <fstream>
@@ -94,13 +95,87 @@ infer::PredictOptions apply_options(infer::PredictOptions o, const json& j) {
   return o;
 }
 
+/// A request's bin removal: its own fields over the server's defaults.
+struct RequestCrop {
+  cloud::CropKind kind = cloud::CropKind::None;
+  std::string empty_bin_png;  ///< bytes
+  Eigen::AlignedBox3d box;
+};
+
+RequestCrop resolve_crop(const CropDefaults& d, const std::string& crop_name,
+                         const std::string& request_empty_bin,
+                         const std::optional<Eigen::AlignedBox3d>& request_box) {
+  RequestCrop r;
+  r.empty_bin_png = !request_empty_bin.empty() ? request_empty_bin : d.empty_bin_png;
+  const auto box = request_box ? request_box : d.bin_box;
+  if (box) r.box = *box;
+  if (!crop_name.empty()) {
+    r.kind = cloud::parse_crop_kind(crop_name);
+    PPRNET_CHECK(r.kind != cloud::CropKind::OracleSegmentation,
+                 "crop oracle-segmentation needs the ground truth: the service has none");
+  } else if (!r.empty_bin_png.empty()) {
+    r.kind = cloud::CropKind::EmptyBin;
+  } else if (box) {
+    r.kind = cloud::CropKind::BinBox;
+  }
+  PPRNET_CHECK(r.kind != cloud::CropKind::EmptyBin || !r.empty_bin_png.empty(),
+               "crop empty-bin: no empty-bin image (send \"empty_bin_png_base64\" or start the "
+               "server with --empty-bin)");
+  PPRNET_CHECK(r.kind != cloud::CropKind::BinBox || box,
+               "crop bin-box: no box (send \"bin_box\" or start the server with --bin-box)");
+  return r;
+}
+
 Reply run_depth(const infer::Predictor& p, const infer::PredictOptions& o, const Image16& png,
-                const Camera& cam) {
+                const Camera& cam, const RequestCrop& rc, const CropDefaults& d) {
   PPRNET_CHECK(png.width == cam.width && png.height == cam.height,
                "the depth PNG is {}x{} but the camera is {}x{}", png.width, png.height, cam.width,
                cam.height);
   const DepthImage depth = io::decode_depth_image(png, cam.clip_start, cam.clip_end);
-  return {200, infer::result_to_json(p.predict_depth(depth, cam, o))};
+  cloud::CropOptions crop;
+  DepthImage reference;
+  if (rc.kind == cloud::CropKind::EmptyBin) {
+    Image16 eb;
+    try {
+      eb = decode_png16(rc.empty_bin_png);
+    } catch (const Error& e) {
+      fail("the empty-bin image: {}", e.what());
+    }
+    PPRNET_CHECK(eb.width == cam.width && eb.height == cam.height,
+                 "the empty-bin PNG is {}x{} but the camera is {}x{}: it must be a capture of the "
+                 "same camera",
+                 eb.width, eb.height, cam.width, cam.height);
+    const DepthImage e = io::decode_depth_image(eb, cam.clip_start, cam.clip_end);
+    reference = cloud::empty_bin_reference({&e}, d.median_radius);
+    crop.mode = cloud::CropOptions::Mode::ReferenceDepth;
+    crop.reference = &reference;
+    crop.reference_margin = d.margin;
+  } else if (rc.kind == cloud::CropKind::BinBox) {
+    crop.mode = cloud::CropOptions::Mode::BinBox;
+    crop.box_world = rc.box;
+  }
+  const infer::PredictResult r = p.predict_depth(depth, cam, o, crop);
+  json body = infer::result_to_json(r);
+  body["crop"] = cloud::to_string(rc.kind);
+  if (r.cloud_points == 0)
+    body["warnings"] = json::array(
+        {fmt::format("the crop ({}) left no point: no detection", cloud::to_string(rc.kind))});
+  return {200, body};
+}
+
+std::optional<Eigen::AlignedBox3d> box_from_json(const json& j) {
+  if (!j.contains("bin_box")) return std::nullopt;
+  const json& b = j["bin_box"];
+  PPRNET_CHECK(b.is_array() && b.size() == 6, "\"bin_box\" must be [x0, y0, z0, x1, y1, z1]");
+  double v[6];
+  for (int i = 0; i < 6; ++i) {
+    PPRNET_CHECK(b[i].is_number() && std::isfinite(b[i].get<double>()),
+                 "\"bin_box\"[{}] must be a finite number", i);
+    v[i] = b[i].get<double>();
+  }
+  PPRNET_CHECK(v[0] < v[3] && v[1] < v[4] && v[2] < v[5],
+               "\"bin_box\": each minimum must be below its maximum");
+  return Eigen::AlignedBox3d(Vec3(v[0], v[1], v[2]), Vec3(v[3], v[4], v[5]));
 }
 
 template <typename F>
@@ -185,15 +260,17 @@ nlohmann::json health_json(const infer::Predictor& p) {
 }
 
 Reply handle_predict_depth(const infer::Predictor& p, const infer::PredictOptions& o,
-                           const std::string& png_bytes, const std::string& camera_text) {
+                           const std::string& png_bytes, const std::string& camera_text,
+                           const CropDefaults& crop, const std::string& empty_bin_png) {
   return guarded([&] {
     const Camera cam = io::parse_camera_params(camera_text, "camera_params");
-    return run_depth(p, o, decode_png16(png_bytes), cam);
+    const RequestCrop rc = resolve_crop(crop, "", empty_bin_png, std::nullopt);
+    return run_depth(p, o, decode_png16(png_bytes), cam, rc, crop);
   });
 }
 
 Reply handle_predict_json(const infer::Predictor& p, const infer::PredictOptions& defaults,
-                          const std::string& body) {
+                          const std::string& body, const CropDefaults& crop) {
   return guarded([&]() -> Reply {
     json j;
     try {
@@ -214,8 +291,20 @@ Reply handle_predict_json(const infer::Predictor& p, const infer::PredictOptions
     if (j.contains("depth_png_base64")) {
       PPRNET_CHECK(j["depth_png_base64"].is_string(), "\"depth_png_base64\" must be a string");
       PPRNET_CHECK(has_cam, "a depth image needs \"camera\" or \"camera_params\"");
+      std::string crop_name, empty_bin;
+      if (j.contains("crop")) {
+        PPRNET_CHECK(j["crop"].is_string(), "\"crop\" must be a string");
+        crop_name = j["crop"].get<std::string>();
+      }
+      if (j.contains("empty_bin_png_base64")) {
+        PPRNET_CHECK(j["empty_bin_png_base64"].is_string(),
+                     "\"empty_bin_png_base64\" must be a string");
+        empty_bin = base64_decode(j["empty_bin_png_base64"].get<std::string>());
+        PPRNET_CHECK(!empty_bin.empty(), "\"empty_bin_png_base64\" is empty");
+      }
+      const RequestCrop rc = resolve_crop(crop, crop_name, empty_bin, box_from_json(j));
       return run_depth(p, o, decode_png16(base64_decode(j["depth_png_base64"].get<std::string>())),
-                       cam);
+                       cam, rc, crop);
     }
     if (j.contains("points")) {
       const json& pts = j["points"];
@@ -254,6 +343,7 @@ PredictServer::PredictServer(const infer::Predictor& predictor, ServerOptions o)
   svr.set_payload_max_length(o.max_body_bytes);
   const infer::Predictor* p = &predictor;
   const infer::PredictOptions defaults = o.predict;
+  const CropDefaults crop = o.crop;
   auto send = [](httplib::Response& res, const Reply& r) {
     res.status = r.status;
     res.set_content(r.body.dump(), "application/json");
@@ -261,16 +351,19 @@ PredictServer::PredictServer(const infer::Predictor& predictor, ServerOptions o)
   svr.Get("/health", [p, send](const httplib::Request&, httplib::Response& res) {
     send(res, {200, health_json(*p)});
   });
-  svr.Post("/predict", [p, defaults, send](const httplib::Request& req, httplib::Response& res) {
+  svr.Post("/predict", [p, defaults, crop, send](const httplib::Request& req,
+                                                 httplib::Response& res) {
     Reply r;
     if (req.is_multipart_form_data()) {
       if (!req.has_file("depth") || !req.has_file("camera_params"))
         r = error_reply(400, "multipart request needs the parts \"depth\" and \"camera_params\"");
       else
-        r = handle_predict_depth(*p, defaults, req.get_file_value("depth").content,
-                                 req.get_file_value("camera_params").content);
+        r = handle_predict_depth(
+            *p, defaults, req.get_file_value("depth").content,
+            req.get_file_value("camera_params").content, crop,
+            req.has_file("empty_bin") ? req.get_file_value("empty_bin").content : std::string());
     } else {
-      r = handle_predict_json(*p, defaults, req.body);
+      r = handle_predict_json(*p, defaults, req.body, crop);
     }
     if (r.status >= 500) log::error("POST /predict: {}", r.body.value("error", ""));
     send(res, r);

@@ -23,6 +23,14 @@
 //       optional "camera" as above for the world pose).
 //     Optional JSON field "options": {"visibility_threshold", "icp",
 //     "min_members", "bandwidth"} over the server's defaults.
+//   Bin removal of a depth request (CropDefaults; no ground truth here): the
+//   cell's empty-bin capture given at start-up (pprnet serve --empty-bin),
+//   or the request's own ("empty_bin_png_base64", or the multipart part
+//   "empty_bin"), or a world-frame box (--bin-box, or "bin_box": [x0, y0,
+//   z0, x1, y1, z1]); "crop": "empty-bin" | "bin-box" | "none" picks one
+//   (default: empty-bin when an empty-bin image is known, else bin-box when
+//   a box is, else none). A crop that leaves no point gives zero detections
+//   and a "warnings" entry, never an error.
 // Errors: a bad request (malformed JSON, bad base64, corrupt PNG, size
 // mismatch, missing field) → 400; a body over max_body_bytes → 413; an
 // unknown path → 404; a wrong method → 405; an internal failure → 500 —
@@ -37,9 +45,18 @@
 
 #include <cstddef>
 #include <memory>
+#include <optional>
 #include <string>
 
 namespace pprnet::serve {
+
+/// The server's bin removal (see the header comment).
+struct CropDefaults {
+  std::string empty_bin_png;  ///< PNG bytes of the empty bin's capture ("" = none)
+  std::optional<Eigen::AlignedBox3d> bin_box;  ///< world frame, metres
+  double margin = cloud::CropOptions{}.reference_margin;  ///< empty-bin margin, metres
+  int median_radius = 2;                                   ///< cloud::empty_bin_reference
+};
 
 struct ServerOptions {
   std::string host = "127.0.0.1";     ///< listen address (loopback by default)
@@ -47,6 +64,7 @@ struct ServerOptions {
   size_t max_body_bytes = 32u << 20;  ///< larger requests get 413
   int threads = 2;                    ///< worker threads (>= 1)
   infer::PredictOptions predict;      ///< defaults of every request
+  CropDefaults crop;                  ///< bin removal of depth requests
 };
 
 /// One HTTP reply (status + JSON body).
@@ -58,10 +76,12 @@ struct Reply {
 /// The /predict logic without sockets (tests, other transports): a JSON body
 /// (see header comment). Never throws: errors become 4xx/5xx replies.
 Reply handle_predict_json(const infer::Predictor& predictor, const infer::PredictOptions& defaults,
-                          const std::string& body);
-/// The same for the multipart form's parts (raw PNG bytes, camera text).
+                          const std::string& body, const CropDefaults& crop = {});
+/// The same for the multipart form's parts (raw PNG bytes, camera text, and
+/// the optional empty-bin PNG bytes).
 Reply handle_predict_depth(const infer::Predictor& predictor, const infer::PredictOptions& options,
-                           const std::string& png_bytes, const std::string& camera_text);
+                           const std::string& png_bytes, const std::string& camera_text,
+                           const CropDefaults& crop = {}, const std::string& empty_bin_png = "");
 /// GET /health's body.
 nlohmann::json health_json(const infer::Predictor& predictor);
 

@@ -16,8 +16,23 @@ namespace pprnet::train {
 namespace fs = std::filesystem;
 
 std::string SampleSet::cache_key(const SampleSetOptions& o) {
-  return fmt::format("pprs-v1-p{}-{}-{}-s{}", o.cache_points, o.use_ideal_depth ? "ideal" : "noisy",
-                     o.visibility == cloud::VisibilityLabel::PointRatio ? "ratio" : "occl", o.seed);
+  std::string crop = cloud::to_string(o.crop);
+  if (o.crop == cloud::CropKind::EmptyBin)
+    crop += fmt::format("-m{:g}-r{}-u{:g}", o.reference_margin * 1000, o.reference_median_radius,
+                        o.uncropped_fraction);
+  return fmt::format("pprs-v2-p{}-{}-{}-{}-s{}", o.cache_points, o.use_ideal_depth ? "ideal" : "noisy",
+                     o.visibility == cloud::VisibilityLabel::PointRatio ? "ratio" : "occl", crop,
+                     o.seed);
+}
+
+bool scene_is_uncropped(const std::string& scene, uint64_t seed, double fraction) {
+  if (fraction <= 0) return false;
+  uint64_t h = 1469598103934665603ull ^ seed;  // FNV-1a over the name, mixed with the seed
+  for (unsigned char c : scene) h = (h ^ c) * 1099511628211ull;
+  h ^= h >> 33;
+  h *= 0xff51afd7ed558ccdull;
+  h ^= h >> 33;
+  return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0) < fraction;
 }
 
 SampleSet::SampleSet(const std::string& dataset_dir, const std::string& cache_root,
@@ -27,6 +42,12 @@ SampleSet::SampleSet(const std::string& dataset_dir, const std::string& cache_ro
   PPRNET_CHECK(opts.cache_points >= opts.num_points,
                "cache_points ({}) must be at least num_points ({})", opts.cache_points,
                opts.num_points);
+  PPRNET_CHECK(opts.crop != cloud::CropKind::BinBox,
+               "training crop bin-box is not offered: use empty-bin, none or oracle-segmentation");
+  PPRNET_CHECK(opts.uncropped_fraction >= 0 && opts.uncropped_fraction <= 1,
+               "uncropped_fraction {} outside [0, 1]", opts.uncropped_fraction);
+  PPRNET_CHECK(opts.reference_margin >= 0 && opts.reference_margin < 0.1,
+               "reference_margin {} m outside [0, 0.1)", opts.reference_margin);
   const data::SileaneDataset ds(dataset_dir);
   PPRNET_CHECK(ds.num_scenes() > 0, "{}: the dataset has no complete scene", dataset_dir);
   class_names_ = ds.class_names();
@@ -63,7 +84,20 @@ SampleSet::SampleSet(const std::string& dataset_dir, const std::string& cache_ro
           const Image16 seg = ds.read_segmentation(name);
           const auto gt = ds.read_ground_truth(name);
           cloud::CropOptions crop;
-          crop.mode = cloud::CropOptions::Mode::Segmentation;
+          DepthImage reference;
+          if (opts.crop == cloud::CropKind::OracleSegmentation) {
+            crop.mode = cloud::CropOptions::Mode::Segmentation;
+          } else if (opts.crop == cloud::CropKind::EmptyBin &&
+                     !scene_is_uncropped(name, opts.seed, opts.uncropped_fraction)) {
+            const auto empty = ds.read_empty_depth(name, opts.use_ideal_depth);
+            PPRNET_CHECK(empty.has_value(),
+                         "no empty-bin image for this scene (DIR/empty/); generate the data "
+                         "with this version, or train with --crop none or oracle-segmentation");
+            reference = cloud::empty_bin_reference({&*empty}, opts.reference_median_radius);
+            crop.mode = cloud::CropOptions::Mode::ReferenceDepth;
+            crop.reference = &reference;
+            crop.reference_margin = opts.reference_margin;
+          }
           cloud::PointCloud pc = cloud::depth_to_cloud(depth, ds.camera(), crop, &seg);
           if (pc.size() < opts.min_points) {
             std::lock_guard<std::mutex> lk(mu);

@@ -2,8 +2,12 @@
 // clouds once, cached on disk, and served to the trainer (torch-free).
 //
 // Preprocessing of a scene (shared with inference, pprnet/cloud/):
-// depth (noisy by default, or ideal) → camera-frame points → background
-// removed by segmentation (id 0) → `cache_points` points chosen at random
+// depth (noisy by default, or ideal) → camera-frame points → the bin removed
+// the way inference will remove it (`crop`: by default the cycle's empty-bin
+// image, DIR/empty/; a share of the scenes, `uncropped_fraction`, with no crop
+// at all) — what the crop leaves of bin and floor stays in the sample as
+// background points (instance −1, visibility 0), so that the network learns
+// to reject them → `cache_points` points chosen at random
 // (repeating when short) → per-point labels (cloud/sample.h). Each epoch then
 // draws `num_points` of the cached points afresh, so the network does not see
 // the same subset every epoch, and the cache stays small.
@@ -30,8 +34,19 @@ struct SampleSetOptions {
   uint64_t seed = 0;           ///< cache subsampling seed
   int threads = 0;             ///< preprocessing threads (0: all cores)
   bool progress = true;
-  /// Scenes with fewer foreground points than this are skipped (warned).
+  /// Scenes with fewer points than this after the crop are skipped (warned).
   size_t min_points = 32;
+  /// How the bin is removed: EmptyBin (the dataset's per-cycle empty-bin
+  /// capture, data::SileaneDataset::read_empty_depth; a scene without one is
+  /// an error), None, or OracleSegmentation (the ground-truth mask: the old
+  /// behaviour, for ablations). BinBox is not offered for training.
+  cloud::CropKind crop = cloud::CropKind::EmptyBin;
+  /// With EmptyBin: this share of the scenes (chosen per scene from its name
+  /// and the seed) is preprocessed with no crop, so that a model also works
+  /// on uncropped input (pprnet predict --crop none).
+  double uncropped_fraction = 0.25;
+  double reference_margin = 0.002;  ///< cloud::CropOptions::reference_margin
+  int reference_median_radius = 2;  ///< cloud::empty_bin_reference
 };
 
 /// One dataset folder, preprocessed.
@@ -66,6 +81,11 @@ class SampleSet {
   std::vector<std::string> class_names_;
   int num_classes_ = 1;
 };
+
+/// True when scene `scene` is one of the uncropped share (see
+/// SampleSetOptions::uncropped_fraction): a hash of the name and the seed,
+/// so the choice does not depend on the order or number of scenes.
+bool scene_is_uncropped(const std::string& scene, uint64_t seed, double fraction);
 
 /// Picks `n` of the sample's points (deterministic in `seed`; repeats when
 /// the sample has fewer).

@@ -272,8 +272,11 @@ TrainReport train(const TrainOptions& o) {
 
   // Network configuration.
   model::NetConfig cfg;
+  const bool init = !(o.resume && have_last) && !o.init_from.empty();
   if (o.resume && have_last) {
     cfg = model::read_checkpoint_config(last_path);
+  } else if (init) {
+    cfg = model::read_checkpoint_config(o.init_from);  // the network of the weights
   } else if (!o.config_override.is_null() && !o.config_override.empty()) {
     cfg = model::net_config_from_json(o.config_override, "config override");
   } else {
@@ -317,6 +320,9 @@ TrainReport train(const TrainOptions& o) {
     step = model::load_checkpoint(last_path, net, &opt);
     resumed_meta = model::load_model(last_path).meta;  // small: only the meta is used
     if (chief) log::info("resuming {} at step {}", last_path, step);
+  } else if (init) {
+    model::load_checkpoint(o.init_from, net, nullptr);  // weights only; a fresh schedule
+    if (chief) log::info("initialised from the weights of {}", o.init_from);
   }
   {
     std::vector<torch::Tensor> params;

@@ -64,6 +64,10 @@ struct TrainOptions {
   double bn_decay = 0.5;
   double bn_min = 0.001;
   bool resume = false;
+  /// Start from the weights of this checkpoint (its network configuration;
+  /// the class count must match the data) with a fresh optimiser and
+  /// schedule — fine-tuning a model on new data. Ignored when resuming.
+  std::string init_from;
   int64_t checkpoint_every = 100;  ///< steps between last.ckpt writes
   int64_t log_every = 10;          ///< steps between metrics lines
   int64_t max_steps = -1;          ///< stop after this global step (−1: run all epochs)

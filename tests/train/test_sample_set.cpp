@@ -1,0 +1,96 @@
+// Training samples are cropped the way inference crops (train/sample_set.h).
+#include "data/tiny_dataset.h"
+#include "pprnet/core/error.h"
+#include "pprnet/data/dataset.h"
+#include "pprnet/train/sample_set.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <unistd.h>
+
+namespace pprnet::train {
+namespace {
+
+namespace fs = std::filesystem;
+
+class SampleSetCrop : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = fs::temp_directory_path() / ("pprnet_sample_set_" + std::to_string(::getpid()));
+    fs::remove_all(root_);
+    data::testing::make_tiny_dataset((root_ / "data").string(), 4, 4, 6, 96);
+  }
+  static void TearDownTestSuite() { fs::remove_all(root_); }
+  static SampleSetOptions opts(cloud::CropKind k) {
+    SampleSetOptions o;
+    o.num_points = 256;
+    o.cache_points = 512;
+    o.crop = k;
+    o.uncropped_fraction = 0;
+    o.progress = false;
+    o.threads = 1;
+    return o;
+  }
+  static fs::path root_;
+};
+fs::path SampleSetCrop::root_;
+
+// Counts background points (instance −1) and checks their labels.
+size_t background_points(const cloud::Sample& s) {
+  size_t n = 0;
+  for (size_t i = 0; i < s.num_points(); ++i) {
+    if (s.instance[i] >= 0) continue;
+    ++n;
+    EXPECT_EQ(s.visibility[i], 0.0f);  // the network learns to reject them
+  }
+  return n;
+}
+
+TEST_F(SampleSetCrop, EmptyBinSamplesKeepSomeBackgroundOracleNone) {
+  const std::string data = (root_ / "data").string();
+  const SampleSet oracle(data, (root_ / "c").string(), opts(cloud::CropKind::OracleSegmentation));
+  const SampleSet empty(data, (root_ / "c").string(), opts(cloud::CropKind::EmptyBin));
+  const SampleSet none(data, (root_ / "c").string(), opts(cloud::CropKind::None));
+  EXPECT_NE(oracle.cache_dir(), empty.cache_dir());  // the crop is part of the cache key
+  EXPECT_NE(empty.cache_dir(), none.cache_dir());
+  ASSERT_EQ(oracle.size(), 4u);
+  ASSERT_EQ(empty.size(), 4u);
+  size_t bg_oracle = 0, bg_empty = 0, bg_none = 0;
+  for (size_t i = 0; i < 4; ++i) {
+    bg_oracle += background_points(oracle.get(i, 1, nullptr));
+    bg_empty += background_points(empty.get(i, 1, nullptr));
+    bg_none += background_points(none.get(i, 1, nullptr));
+  }
+  EXPECT_EQ(bg_oracle, 0u);
+  EXPECT_GT(bg_none, bg_empty);  // the empty-bin crop removes most of the bin ...
+  EXPECT_LT(bg_empty, 0.5 * 4 * 256);  // ... and the parts dominate what it keeps
+}
+
+TEST_F(SampleSetCrop, MissingEmptyBinImagesAreAnErrorNotAFallBack) {
+  const fs::path copy = root_ / "no_empty";
+  fs::copy(root_ / "data", copy, fs::copy_options::recursive);
+  fs::remove_all(copy / "empty");
+  try {
+    SampleSet s(copy.string(), (root_ / "c2").string(), opts(cloud::CropKind::EmptyBin));
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("empty-bin"), std::string::npos) << e.what();
+  }
+  SampleSetOptions box = opts(cloud::CropKind::BinBox);
+  EXPECT_THROW(SampleSet(copy.string(), (root_ / "c3").string(), box), Error);
+}
+
+TEST(UncroppedShare, IsAStableHashOfNameAndSeed) {
+  int n = 0;
+  const int N = 4000;
+  for (int i = 0; i < N; ++i) n += scene_is_uncropped("scene_" + std::to_string(i), 7, 0.25);
+  EXPECT_NEAR(double(n) / N, 0.25, 0.03);
+  EXPECT_EQ(scene_is_uncropped("scene_0001_003", 7, 0.25),
+            scene_is_uncropped("scene_0001_003", 7, 0.25));
+  EXPECT_FALSE(scene_is_uncropped("scene_0001_003", 7, 0.0));
+  EXPECT_TRUE(scene_is_uncropped("scene_0001_003", 7, 1.0));
+}
+
+}  // namespace
+}  // namespace pprnet::train
