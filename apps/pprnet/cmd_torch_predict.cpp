@@ -87,7 +87,7 @@ void run_predict(PredictCli& c) {
         c.crop, c.seg.empty() ? cloud::CropKind::None : cloud::CropKind::OracleSegmentation);
     cloud::CropOptions crop;
     Image16 seg;
-    DepthImage reference;
+    cloud::EmptyBin reference;
     switch (spec.kind) {
       case cloud::CropKind::None: break;
       case cloud::CropKind::OracleSegmentation:
@@ -97,11 +97,8 @@ void run_predict(PredictCli& c) {
         break;
       case cloud::CropKind::EmptyBin:
         PPRNET_CHECK(!spec.empty_bin_file.empty(), "--crop empty-bin needs --empty-bin PNG");
-        reference = data::read_empty_bin_reference(spec.empty_bin_file, cam,
-                                                   spec.reference_median_radius);
-        crop.mode = cloud::CropOptions::Mode::ReferenceDepth;
-        crop.reference = &reference;
-        crop.reference_margin = spec.reference_margin;
+        reference = data::read_empty_bin(spec.empty_bin_file, cam, spec.reference_median_radius);
+        crop = cloud::empty_bin_crop(reference, spec.reference_margin, spec.reference_sigmas);
         break;
       case cloud::CropKind::BinBox:
         PPRNET_CHECK(!spec.box_world.isEmpty(), "--crop bin-box needs --bin-box BOX");

@@ -75,7 +75,10 @@ void setup(CLI::App& root) {
   cmd->add_option("--bin-box", c->bin_box,
                   "x0,y0,z0,x1,y1,z1 (world, metres): the crop when there is no empty bin");
   cmd->add_option("--empty-bin-margin", c->server.crop.margin,
-                  "empty-bin: keep pixels at least this much nearer than the empty bin (m)")
+                  "empty-bin: least margin (m) by which a kept pixel is nearer than the empty bin")
+      ->capture_default_str();
+  cmd->add_option("--empty-bin-sigmas", c->server.crop.sigmas,
+                  "empty-bin: margin = max(least, this x the noise measured on the capture)")
       ->capture_default_str();
   cmd->callback([c] { run_serve(*c); });
 }

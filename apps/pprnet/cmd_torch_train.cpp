@@ -38,7 +38,10 @@ void setup(CLI::App& root) {
                   "With --crop empty-bin: share of the scenes left uncropped")
       ->capture_default_str();
   cmd->add_option("--empty-bin-margin", o->samples.reference_margin,
-                  "empty-bin: keep pixels at least this much nearer than the empty bin (m)")
+                  "empty-bin: least margin (m) by which a kept pixel is nearer than the empty bin")
+      ->capture_default_str();
+  cmd->add_option("--empty-bin-sigmas", o->samples.reference_sigmas,
+                  "empty-bin: margin = max(least, this x the noise measured on the capture)")
       ->capture_default_str();
   cmd->add_option("--checkpoint-every", o->checkpoint_every, "Steps between last.ckpt writes")
       ->capture_default_str();

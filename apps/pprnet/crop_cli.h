@@ -5,7 +5,7 @@
 //   --crop empty-bin|bin-box|none|oracle-segmentation
 //   --empty-bin FILE   one capture of the empty bin (implies empty-bin)
 //   --bin-box BOX      x0,y0,z0,x1,y1,z1 world metres (implies bin-box)
-//   --empty-bin-margin M, --empty-bin-median R
+//   --empty-bin-margin M, --empty-bin-sigmas K, --empty-bin-median R
 #pragma once
 
 #include "pprnet/core/error.h"
@@ -21,6 +21,7 @@ struct CropCli {
   std::string crop;  ///< "" = the command's default
   std::string empty_bin, bin_box;
   double margin = data::CropSpec{}.reference_margin;
+  double sigmas = data::CropSpec{}.reference_sigmas;
   int median_radius = data::CropSpec{}.reference_median_radius;
 };
 
@@ -33,7 +34,10 @@ inline void add_crop_options(CLI::App* cmd, CropCli& c, const std::string& defau
   cmd->add_option("--bin-box", c.bin_box,
                   "Keep points in x0,y0,z0,x1,y1,z1 (world, metres; implies --crop bin-box)");
   cmd->add_option("--empty-bin-margin", c.margin,
-                  "empty-bin: keep pixels at least this much nearer than the empty bin (m)")
+                  "empty-bin: least margin (m) by which a kept pixel is nearer than the empty bin")
+      ->capture_default_str();
+  cmd->add_option("--empty-bin-sigmas", c.sigmas,
+                  "empty-bin: margin = max(least, this x the noise measured on the capture)")
       ->capture_default_str();
   cmd->add_option("--empty-bin-median", c.median_radius,
                   "empty-bin: median-filter radius of the empty-bin image (pixels)")
@@ -45,6 +49,7 @@ inline void add_crop_options(CLI::App* cmd, CropCli& c, const std::string& defau
 inline data::CropSpec crop_spec(const CropCli& c, cloud::CropKind fallback) {
   data::CropSpec s;
   s.reference_margin = c.margin;
+  s.reference_sigmas = c.sigmas;
   s.reference_median_radius = c.median_radius;
   s.kind = fallback;
   if (!c.crop.empty()) s.kind = cloud::parse_crop_kind(c.crop);

@@ -101,10 +101,10 @@ TEST(EmptyBinReference, RefusesBadInput) {
   EXPECT_THROW(empty_bin_reference({&a}, -1), Error);
 }
 
-// The loose empty-bin crop on a noisy scene with a noisy empty capture: a
-// thin plate 3 mm above the floor keeps nearly all of its pixels, and only
-// a small share of the floor's noise gets through (the network is trained
-// to reject what does).
+// The empty-bin crop on a noisy scene with a noisy empty capture: a 6 mm
+// plate on the floor keeps nearly all of its pixels, and only a small share
+// of the floor's noise gets through (the network is trained to reject what
+// does).
 TEST(EmptyBinCrop, ThinPartKeptFloorNoiseMostlyRemoved) {
   const Camera c = flat_camera(120, 90);
   const double sigma = 0.0017;
@@ -118,10 +118,11 @@ TEST(EmptyBinCrop, ThinPartKeptFloorNoiseMostlyRemoved) {
       scene(x, y) = static_cast<float>(1.3 - 0.006 + n(rng));  // a 6 mm thick plate
       ++plate;
     }
-  const DepthImage ref = empty_bin_reference({&empty}, 2);
-  CropOptions crop;
-  crop.mode = CropOptions::Mode::ReferenceDepth;
-  crop.reference = &ref;
+  const EmptyBin eb = make_empty_bin({&empty}, 2);
+  // The noise measured on the capture: within 15 % of the truth.
+  EXPECT_NEAR(eb.noise_sigma, sigma, 0.15 * sigma);
+  const CropOptions crop = empty_bin_crop(eb);  // margin max(2 mm, 2σ̂) ≈ 3.4 mm
+  EXPECT_NEAR(crop.reference_margin, 2 * eb.noise_sigma, 1e-12);
   const PointCloud pc = depth_to_cloud(scene, c, crop);
   size_t kept_plate = 0, kept_floor = 0;
   for (int32_t p : pc.pixel) {
@@ -129,11 +130,11 @@ TEST(EmptyBinCrop, ThinPartKeptFloorNoiseMostlyRemoved) {
     (x >= 40 && x < 80 && y >= 30 && y < 60 ? kept_plate : kept_floor)++;
   }
   const size_t floor = scene.num_pixels() - plate;
-  EXPECT_GT(kept_plate, 0.95 * plate);
-  EXPECT_LT(kept_floor, 0.25 * floor);  // P(noise < −2 mm) ≈ 12 % at σ = 1.7 mm
+  EXPECT_GT(kept_plate, 0.9 * plate);    // P(noise > 3.4 − 6 mm) ≈ 94 %
+  EXPECT_LT(kept_floor, 0.06 * floor);   // P(noise < −3.4 mm) ≈ 2–3 %
   // A fixed 4 mm margin on the raw capture (the old rule) loses more of the plate.
   CropOptions old = crop;
-  old.reference = &empty;
+  old.reference = &empty;  // the raw capture: its noise adds to the scene's
   old.reference_margin = 0.004;
   size_t old_plate = 0;
   for (int32_t p : depth_to_cloud(scene, c, old).pixel) {

@@ -61,7 +61,7 @@ TEST_F(SceneCropperTest, EmptyBinCropKeepsThePartsAndDropsMostOfTheBin) {
   ASSERT_GT(part_all, 0u);
   EXPECT_GT(part_kept, 0.9 * part_all);
   const size_t bg_all = all.size() - part_all, bg_kept = kept.size() - part_kept;
-  EXPECT_LT(bg_kept, 0.4 * bg_all) << bg_kept << " of " << bg_all << " background points kept";
+  EXPECT_LT(bg_kept, 0.25 * bg_all) << bg_kept << " of " << bg_all << " background points kept";
 }
 
 TEST_F(SceneCropperTest, EveryKindAndItsErrors) {

@@ -63,8 +63,11 @@ TEST_F(SampleSetCrop, EmptyBinSamplesKeepSomeBackgroundOracleNone) {
     bg_none += background_points(none.get(i, 1, nullptr));
   }
   EXPECT_EQ(bg_oracle, 0u);
-  EXPECT_GT(bg_none, bg_empty);  // the empty-bin crop removes most of the bin ...
-  EXPECT_LT(bg_empty, 0.5 * 4 * 256);  // ... and the parts dominate what it keeps
+  const size_t total = 4 * 256;
+  EXPECT_GT(bg_empty, 0u);  // some floor noise is left for the network to reject
+  // The empty-bin crop removes most of the bin: the parts' share of the
+  // sampled points is several times that of an uncropped sample.
+  EXPECT_GT(total - bg_empty, 2 * (total - bg_none)) << bg_empty << " vs " << bg_none;
 }
 
 TEST_F(SampleSetCrop, MissingEmptyBinImagesAreAnErrorNotAFallBack) {

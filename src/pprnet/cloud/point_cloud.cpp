@@ -130,6 +130,32 @@ DepthImage empty_bin_reference(const std::vector<const DepthImage*>& captures,
   return out;
 }
 
+EmptyBin make_empty_bin(const std::vector<const DepthImage*>& captures, int median_radius) {
+  EmptyBin e;
+  e.reference = empty_bin_reference(captures, median_radius);
+  std::vector<float> d;
+  d.reserve(e.reference.data.size());
+  for (const DepthImage* c : captures)
+    for (size_t p = 0; p < c->data.size(); ++p) {
+      const float z = c->data[p], r = e.reference.data[p];
+      if (z > 0 && r > 0 && std::isfinite(z)) d.push_back(std::abs(z - r));
+    }
+  PPRNET_CHECK(!d.empty(), "empty-bin reference: the captures hold no depth");
+  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+  e.noise_sigma = 1.4826 * d[d.size() / 2];
+  return e;
+}
+
+CropOptions empty_bin_crop(const EmptyBin& e, double min_margin, double sigmas) {
+  PPRNET_CHECK(min_margin >= 0 && min_margin < 0.1 && sigmas >= 0 && sigmas <= 10,
+               "empty-bin crop: margin {} m / {} sigmas out of range", min_margin, sigmas);
+  CropOptions c;
+  c.mode = CropOptions::Mode::ReferenceDepth;
+  c.reference = &e.reference;
+  c.reference_margin = std::max(min_margin, sigmas * e.noise_sigma);
+  return c;
+}
+
 size_t remove_non_finite(PointCloud& cloud) {
   size_t w = 0;
   const bool has_pixels = cloud.pixel.size() == cloud.points.size();

@@ -13,12 +13,15 @@
 //   image of the empty bin from the same camera (one capture or several,
 //   made into a reference by empty_bin_reference: per-pixel median over the
 //   captures, then a median over a small window, which removes most of the
-//   sensor noise and fills small holes); a pixel is kept when it is at least
-//   `reference_margin` nearer than the reference. The margin is small on
-//   purpose: the crop is loose (some floor noise and wall pixels get
-//   through, thin parts lying flat keep their pixels) and the network, trained
-//   on exactly this crop, rejects the background points that remain (their
-//   visibility label is 0; docs/inference.md).
+//   sensor noise and fills small holes); a pixel is kept when it is nearer
+//   than the reference by at least max(min margin, k · σ̂), σ̂ the sensor
+//   noise measured on the empty-bin capture itself (make_empty_bin: a robust
+//   spread of capture − reference), k = 2 by default — self-calibrating, no
+//   sensor figures needed. The crop is loose on purpose: a few per cent of
+//   the floor's noisy pixels get through and thin parts lying flat keep
+//   most of their pixels; the network, trained on exactly this crop, rejects
+//   the background points that remain (their visibility label is 0;
+//   docs/training.md).
 // - BinBox ("bin-box"): keep points inside an axis-aligned box given in the
 //   WORLD frame (e.g. the tote's inner volume above its floor) — needs the
 //   camera pose.
@@ -55,7 +58,8 @@ struct CropOptions {
   /// ReferenceDepth: depth of the empty bin (metres, 0 = no depth), same size as the depth image.
   const DepthImage* reference = nullptr;
   /// ReferenceDepth: a pixel is kept when it is nearer than the reference by
-  /// at least this (m). 2 mm: chosen on validation heaps (docs/inference.md).
+  /// at least this (m); empty_bin_crop sets it from the measured noise, with
+  /// 2 mm as the least.
   double reference_margin = 0.002;
 };
 
@@ -75,6 +79,20 @@ const char* to_string(CropKind kind);
 /// Throws pprnet::Error when there is no capture or sizes differ.
 DepthImage empty_bin_reference(const std::vector<const DepthImage*>& captures,
                                int median_radius = 2);
+
+/// An empty-bin reference with the sensor noise measured on its captures.
+struct EmptyBin {
+  DepthImage reference;    ///< empty_bin_reference
+  double noise_sigma = 0;  ///< metres: 1.4826 · median |capture − reference| (robust σ)
+};
+/// empty_bin_reference + the noise estimate (pixels valid in a capture and
+/// the reference). Throws as empty_bin_reference, or when no pixel has depth.
+EmptyBin make_empty_bin(const std::vector<const DepthImage*>& captures, int median_radius = 2);
+
+/// Crop options for `e` (which must outlive them): ReferenceDepth with
+/// margin max(min_margin, sigmas · e.noise_sigma).
+CropOptions empty_bin_crop(const EmptyBin& e, double min_margin = CropOptions{}.reference_margin,
+                           double sigmas = 2.0);
 
 /// Back-projects every pixel with a valid depth (finite, > 0, within
 /// [min_depth, max_depth] when those are > 0). `segmentation` is needed for

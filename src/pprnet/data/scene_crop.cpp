@@ -29,8 +29,7 @@ Eigen::AlignedBox3d parse_box(const std::string& text) {
   return Eigen::AlignedBox3d(Vec3(v[0], v[1], v[2]), Vec3(v[3], v[4], v[5]));
 }
 
-DepthImage read_empty_bin_reference(const std::string& path, const Camera& cam,
-                                    int median_radius) {
+cloud::EmptyBin read_empty_bin(const std::string& path, const Camera& cam, int median_radius) {
   const Image16 raw = io::read_png16(path);
   PPRNET_CHECK(raw.width == cam.width && raw.height == cam.height && raw.channels == 1,
                "empty-bin depth {} is {}x{} but the camera is {}x{}: it must be a capture of the "
@@ -39,7 +38,7 @@ DepthImage read_empty_bin_reference(const std::string& path, const Camera& cam,
   const DepthImage d = io::decode_depth_image(raw, cam.clip_start, cam.clip_end);
   const bool any = std::any_of(d.data.begin(), d.data.end(), [](float z) { return z > 0; });
   PPRNET_CHECK(any, "empty-bin depth {} holds no depth at all", path);
-  return cloud::empty_bin_reference({&d}, median_radius);
+  return cloud::make_empty_bin({&d}, median_radius);
 }
 
 SceneCropper::SceneCropper(const SileaneDataset& ds, CropSpec spec) : ds_(ds), spec_(std::move(spec)) {
@@ -49,8 +48,7 @@ SceneCropper::SceneCropper(const SileaneDataset& ds, CropSpec spec) : ds_(ds), s
   PPRNET_CHECK(spec_.reference_margin >= 0 && spec_.reference_margin < 0.1,
                "empty-bin margin {} m outside [0, 0.1)", spec_.reference_margin);
   if (spec_.kind == K::EmptyBin && !spec_.empty_bin_file.empty()) {
-    reference_ = read_empty_bin_reference(spec_.empty_bin_file, ds_.camera(),
-                                          spec_.reference_median_radius);
+    reference_ = read_empty_bin(spec_.empty_bin_file, ds_.camera(), spec_.reference_median_radius);
     reference_path_ = spec_.empty_bin_file;
   }
 }
@@ -76,13 +74,12 @@ const SceneCrop& SceneCropper::for_scene(const std::string& scene) {
                      "--empty-bin FILE, or another --crop (none, bin-box)",
                      scene, ds_.dir());
         if (p != reference_path_) {
-          reference_ = read_empty_bin_reference(p, ds_.camera(), spec_.reference_median_radius);
+          reference_ = read_empty_bin(p, ds_.camera(), spec_.reference_median_radius);
           reference_path_ = p;
         }
       }
-      crop_.options.mode = cloud::CropOptions::Mode::ReferenceDepth;
-      crop_.options.reference = &reference_;
-      crop_.options.reference_margin = spec_.reference_margin;
+      crop_.options =
+          cloud::empty_bin_crop(reference_, spec_.reference_margin, spec_.reference_sigmas);
       break;
     }
   }

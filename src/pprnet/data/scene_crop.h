@@ -30,7 +30,8 @@ struct CropSpec {
   cloud::CropKind kind = cloud::CropKind::EmptyBin;
   Eigen::AlignedBox3d box_world;  ///< bin-box
   std::string empty_bin_file;     ///< empty-bin: one capture for all scenes ("" = the dataset's)
-  double reference_margin = cloud::CropOptions{}.reference_margin;
+  double reference_margin = cloud::CropOptions{}.reference_margin;  ///< least margin, metres
+  double reference_sigmas = 2.0;    ///< margin = max(least, this × measured noise)
   int reference_median_radius = 2;  ///< cloud::empty_bin_reference
 };
 
@@ -58,17 +59,17 @@ class SceneCropper {
   CropSpec spec_;
   SceneCrop crop_;
   std::string reference_path_;  ///< capture the current reference came from
-  DepthImage reference_;
+  cloud::EmptyBin reference_;
 };
 
 /// Parses "x0,y0,z0,x1,y1,z1" (metres) into a box; throws naming the text
 /// (a token that is not wholly a number, a count other than 6, min ≥ max).
 Eigen::AlignedBox3d parse_box(const std::string& text);
 
-/// The reference (cloud::empty_bin_reference) of an empty-bin depth PNG in
-/// the camera's encoding. Throws naming the file when it is unreadable, of
-/// another size than the camera, or holds no depth.
-DepthImage read_empty_bin_reference(const std::string& path, const Camera& camera,
-                                    int median_radius = 2);
+/// The reference and noise (cloud::make_empty_bin) of an empty-bin depth
+/// PNG in the camera's encoding. Throws naming the file when it is
+/// unreadable, of another size than the camera, or holds no depth.
+cloud::EmptyBin read_empty_bin(const std::string& path, const Camera& camera,
+                               int median_radius = 2);
 
 }  // namespace pprnet::data

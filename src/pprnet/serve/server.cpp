@@ -133,7 +133,7 @@ Reply run_depth(const infer::Predictor& p, const infer::PredictOptions& o, const
                cam.height);
   const DepthImage depth = io::decode_depth_image(png, cam.clip_start, cam.clip_end);
   cloud::CropOptions crop;
-  DepthImage reference;
+  cloud::EmptyBin reference;
   if (rc.kind == cloud::CropKind::EmptyBin) {
     Image16 eb;
     try {
@@ -146,10 +146,8 @@ Reply run_depth(const infer::Predictor& p, const infer::PredictOptions& o, const
                  "same camera",
                  eb.width, eb.height, cam.width, cam.height);
     const DepthImage e = io::decode_depth_image(eb, cam.clip_start, cam.clip_end);
-    reference = cloud::empty_bin_reference({&e}, d.median_radius);
-    crop.mode = cloud::CropOptions::Mode::ReferenceDepth;
-    crop.reference = &reference;
-    crop.reference_margin = d.margin;
+    reference = cloud::make_empty_bin({&e}, d.median_radius);
+    crop = cloud::empty_bin_crop(reference, d.margin, d.sigmas);
   } else if (rc.kind == cloud::CropKind::BinBox) {
     crop.mode = cloud::CropOptions::Mode::BinBox;
     crop.box_world = rc.box;

@@ -54,7 +54,8 @@ namespace pprnet::serve {
 struct CropDefaults {
   std::string empty_bin_png;  ///< PNG bytes of the empty bin's capture ("" = none)
   std::optional<Eigen::AlignedBox3d> bin_box;  ///< world frame, metres
-  double margin = cloud::CropOptions{}.reference_margin;  ///< empty-bin margin, metres
+  double margin = cloud::CropOptions{}.reference_margin;  ///< least empty-bin margin, metres
+  double sigmas = 2.0;  ///< margin = max(least, this × the capture's measured noise)
   int median_radius = 2;                                   ///< cloud::empty_bin_reference
 };
 

@@ -18,8 +18,8 @@ namespace fs = std::filesystem;
 std::string SampleSet::cache_key(const SampleSetOptions& o) {
   std::string crop = cloud::to_string(o.crop);
   if (o.crop == cloud::CropKind::EmptyBin)
-    crop += fmt::format("-m{:g}-r{}-u{:g}", o.reference_margin * 1000, o.reference_median_radius,
-                        o.uncropped_fraction);
+    crop += fmt::format("-m{:g}-k{:g}-r{}-u{:g}", o.reference_margin * 1000, o.reference_sigmas,
+                        o.reference_median_radius, o.uncropped_fraction);
   return fmt::format("pprs-v2-p{}-{}-{}-{}-s{}", o.cache_points, o.use_ideal_depth ? "ideal" : "noisy",
                      o.visibility == cloud::VisibilityLabel::PointRatio ? "ratio" : "occl", crop,
                      o.seed);
@@ -84,7 +84,7 @@ SampleSet::SampleSet(const std::string& dataset_dir, const std::string& cache_ro
           const Image16 seg = ds.read_segmentation(name);
           const auto gt = ds.read_ground_truth(name);
           cloud::CropOptions crop;
-          DepthImage reference;
+          cloud::EmptyBin reference;
           if (opts.crop == cloud::CropKind::OracleSegmentation) {
             crop.mode = cloud::CropOptions::Mode::Segmentation;
           } else if (opts.crop == cloud::CropKind::EmptyBin &&
@@ -93,10 +93,8 @@ SampleSet::SampleSet(const std::string& dataset_dir, const std::string& cache_ro
             PPRNET_CHECK(empty.has_value(),
                          "no empty-bin image for this scene (DIR/empty/); generate the data "
                          "with this version, or train with --crop none or oracle-segmentation");
-            reference = cloud::empty_bin_reference({&*empty}, opts.reference_median_radius);
-            crop.mode = cloud::CropOptions::Mode::ReferenceDepth;
-            crop.reference = &reference;
-            crop.reference_margin = opts.reference_margin;
+            reference = cloud::make_empty_bin({&*empty}, opts.reference_median_radius);
+            crop = cloud::empty_bin_crop(reference, opts.reference_margin, opts.reference_sigmas);
           }
           cloud::PointCloud pc = cloud::depth_to_cloud(depth, ds.camera(), crop, &seg);
           if (pc.size() < opts.min_points) {

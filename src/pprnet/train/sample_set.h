@@ -45,7 +45,8 @@ struct SampleSetOptions {
   /// and the seed) is preprocessed with no crop, so that a model also works
   /// on uncropped input (pprnet predict --crop none).
   double uncropped_fraction = 0.25;
-  double reference_margin = 0.002;  ///< cloud::CropOptions::reference_margin
+  double reference_margin = 0.002;  ///< least margin (cloud::empty_bin_crop)
+  double reference_sigmas = 2.0;    ///< margin = max(least, this × measured noise)
   int reference_median_radius = 2;  ///< cloud::empty_bin_reference
 };
 
