@@ -32,7 +32,16 @@ void run(const Args& a) {
                               {"render_ms", r.render_ms},
                               {"render_depth_only_ms", r.render_depth_only_ms},
                               {"noise_ms", r.noise_ms},
-                              {"render_scene_instances", r.render_scene_instances}};
+                              {"render_scene_instances", r.render_scene_instances},
+                              {"bulk",
+                               {{"instances", r.bulk_instances},
+                                {"scenes", r.bulk_scenes},
+                                {"wall_s", r.bulk_wall_s},
+                                {"scenes_per_s", r.bulk_scenes_per_s},
+                                {"physics_ms_per_scene", r.bulk_physics_ms_per_scene},
+                                {"render_ms_per_scene", r.bulk_render_ms_per_scene},
+                                {"noise_ms_per_scene", r.bulk_noise_ms_per_scene},
+                                {"write_ms", r.bulk_write_ms_per_scene}}}};
     std::printf("%s\n", j.dump().c_str());
     return;
   }
@@ -48,6 +57,13 @@ void run(const Args& a) {
       "  one depth image with per-instance visibility (%d instances, all cores): %.1f ms "
       "(depth + segmentation only: %.1f ms; sensor model: %.1f ms)\n",
       r.render_scene_instances, r.render_ms, r.render_depth_only_ms, r.noise_ms);
+  if (r.bulk_scenes > 0)
+    std::printf(
+        "bulk piles of %d (tote sized to the part): %lld scenes, %.1f s, %.2f scenes/s; per "
+        "scene: physics %.1f ms, render %.1f ms, noise %.1f ms, write %.1f ms\n",
+        r.bulk_instances, static_cast<long long>(r.bulk_scenes), r.bulk_wall_s,
+        r.bulk_scenes_per_s, r.bulk_physics_ms_per_scene, r.bulk_render_ms_per_scene,
+        r.bulk_noise_ms_per_scene, r.bulk_write_ms_per_scene);
 }
 
 void setup(CLI::App& root) {
@@ -64,6 +80,10 @@ void setup(CLI::App& root) {
   cmd->add_option("--threads", a->opt.threads, "Generation workers (0: all cores)")
       ->capture_default_str();
   cmd->add_option("--seed", a->opt.seed, "Seed")->capture_default_str();
+  cmd->add_option("--bulk-instances", a->opt.bulk_instances, "Parts per bulk pile")
+      ->capture_default_str();
+  cmd->add_option("--bulk-scenes", a->opt.bulk_scenes, "Scenes of bulk piles (0: none)")
+      ->capture_default_str();
   cmd->add_option("--work-dir", a->opt.work_dir, "Write the dataset here and keep it");
   cmd->add_flag("--json", a->json, "One JSON object");
   cmd->callback([a] { run(*a); });

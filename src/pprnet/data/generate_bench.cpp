@@ -105,6 +105,30 @@ GenerateBenchResult bench_generate(const GenerateBenchOptions& opt) {
     render::apply_sensor_model(rr.depth, rr.normals, opt.camera, so);
     noise.push_back(ms_since(t0));
   }
+  if (opt.bulk_scenes > 0) {
+    GenerateOptions b = g;
+    b.out_dir = dir + "_bulk";
+    struct CleanupBulk {
+      std::string dir;
+      ~CleanupBulk() {
+        std::error_code ec;
+        fs::remove_all(dir, ec);
+      }
+    } cleanup_bulk{b.out_dir};
+    b.num_scenes = opt.bulk_scenes;
+    b.max_instances = opt.bulk_instances;
+    b.pile_mode = PileMode::kBulk;
+    const GenerateReport rb = generate_dataset(b);
+    const double perb = rb.scenes_written > 0 ? 1000.0 / rb.scenes_written : 0;
+    r.bulk_instances = opt.bulk_instances;
+    r.bulk_scenes = rb.scenes_written;
+    r.bulk_wall_s = rb.wall_s;
+    r.bulk_scenes_per_s = rb.scenes_per_s();
+    r.bulk_physics_ms_per_scene = rb.physics_s * perb;
+    r.bulk_render_ms_per_scene = rb.render_s * perb;
+    r.bulk_noise_ms_per_scene = rb.noise_s * perb;
+    r.bulk_write_ms_per_scene = rb.write_s * perb;
+  }
   r.render_ms = median(full);
   r.render_depth_only_ms = median(depth_only);
   r.noise_ms = median(noise);

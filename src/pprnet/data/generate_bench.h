@@ -20,6 +20,11 @@ struct GenerateBenchOptions {
   Camera camera = default_camera();  ///< 506×474
   uint64_t seed = 1;
   std::string work_dir;  ///< where the dataset is written (empty: a temporary folder, removed)
+  /// Bulk piles (GenerateOptions::pile_mode = kBulk: tote sized to the part,
+  /// camera re-placed above it) of `bulk_instances` parts: `bulk_scenes`
+  /// scenes (0: not measured).
+  int bulk_instances = 80;
+  int64_t bulk_scenes = 80;
 };
 
 struct GenerateBenchResult {
@@ -37,6 +42,12 @@ struct GenerateBenchResult {
   double render_depth_only_ms = 0;  ///< the same without occlusion rates
   double noise_ms = 0;              ///< the sensor model on that image, median
   int render_scene_instances = 0;   ///< instances in that scene (after settling)
+  /// The bulk run (zeros when bulk_scenes = 0): same fields as above.
+  int bulk_instances = 0;
+  int64_t bulk_scenes = 0;
+  double bulk_wall_s = 0, bulk_scenes_per_s = 0;
+  double bulk_physics_ms_per_scene = 0, bulk_render_ms_per_scene = 0,
+         bulk_noise_ms_per_scene = 0, bulk_write_ms_per_scene = 0;
 };
 
 /// Runs the benchmark; throws pprnet::Error on bad options.
