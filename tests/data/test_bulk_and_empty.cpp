@@ -32,6 +32,7 @@ GenerateOptions small_bulk(const std::string& out) {
   o.camera.cu = 63.5;
   o.camera.cv = 59.5;
   o.pile_mode = PileMode::kBulk;
+  o.pile.max_steps_per_drop = 480;  // 2 s a drop: keeps the test's physics time small
   o.threads = 1;
   o.progress = false;
   return o;
