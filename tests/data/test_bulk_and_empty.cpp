@@ -156,7 +156,7 @@ TEST(DatasetStats, HandMadeGtFolderCounts) {
   write_gt(gt + "/a.json", {0.0, 0.5, 0.51, 1.0});
   write_gt(gt + "/b.json", {0.2, 0.9995});
   write_gt(gt + "/c.json", {0.05, 0.15, 0.25, 0.35, 0.45, 0.999});
-  write_bytes(gt + "/.d.json.tmp", "garbage");  // a writer's temporary file: ignored
+  write_bytes(gt + "/.d.json.tmp", "garbage");       // a writer's temporary file: ignored
   for (const std::string& dir : {gt, tmp.path()}) {  // a bare gt folder, and its parent
     const DatasetStats s = dataset_stats(dir);
     EXPECT_EQ(s.files, 3);
@@ -197,7 +197,8 @@ TEST(DatasetStats, BadInputIsOneClearError) {
   EXPECT_NE(message(tmp.sub("nowhere")).find("is not a folder"), std::string::npos);
   write_gt(tmp.sub("gt/good.json"), {0.1});
   write_bytes(tmp.sub("gt/broken.json"), "[{\"R\": [[1,0,0]");
-  EXPECT_NE(message(tmp.sub("gt")).find("broken.json"), std::string::npos) << message(tmp.sub("gt"));
+  EXPECT_NE(message(tmp.sub("gt")).find("broken.json"), std::string::npos)
+      << message(tmp.sub("gt"));
 }
 
 TEST(DatasetStats, SileaneSampleMatchesItsFigures) {

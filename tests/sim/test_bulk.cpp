@@ -35,7 +35,8 @@ TEST(BulkTote, ScalesWithPartSizeAndCount) {
   EXPECT_GE(one.height, s.diameter - 1e-12);
   // Mixed: weights shift the footprint towards the heavier class.
   const std::vector<Part> mix{nut[0], brick[0]};
-  const double a_nuts = bulk_tote(mix, {9, 1}, 80).length, a_bricks = bulk_tote(mix, {1, 9}, 80).length;
+  const double a_nuts = bulk_tote(mix, {9, 1}, 80).length,
+               a_bricks = bulk_tote(mix, {1, 9}, 80).length;
   EXPECT_LT(a_nuts, a_bricks);
   EXPECT_THROW(bulk_tote(nut, {}, 0), Error);
   EXPECT_THROW(bulk_tote({}, {}, 10), Error);
@@ -74,8 +75,8 @@ TEST(FrameTote, CameraSeesTheWholeToteInterior) {
           EXPECT_GE(uv.y(), 0) << n;
           EXPECT_LE(uv.y(), c.height - 1) << n;
           if (z == t.height)
-            fill = std::max(fill, std::max(std::abs(uv.x() - c.cu) / c.cu,
-                                           std::abs(uv.y() - c.cv) / c.cv));
+            fill = std::max(
+                fill, std::max(std::abs(uv.x() - c.cu) / c.cu, std::abs(uv.y() - c.cv) / c.cv));
         }
     // The rim fills the image (up to the 5 % margin).
     EXPECT_NEAR(fill, 1 / 1.05, 1e-6) << n;

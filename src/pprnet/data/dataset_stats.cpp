@@ -103,8 +103,9 @@ std::string stats_table(const std::vector<DatasetStats>& cols, const DatasetStat
     return p.size() > 22 ? "…" + p.substr(p.size() - 21) : p;
   });
   row("gt files", [](const DatasetStats& c) { return std::to_string(c.files); });
-  row(fmt::format("scenes ({}…{} instances)", opt.min_instances,
-                  opt.max_instances == (1 << 30) ? std::string("") : std::to_string(opt.max_instances)),
+  row(fmt::format(
+          "scenes ({}…{} instances)", opt.min_instances,
+          opt.max_instances == (1 << 30) ? std::string("") : std::to_string(opt.max_instances)),
       [](const DatasetStats& c) { return std::to_string(c.scenes); });
   row("instances", [](const DatasetStats& c) { return std::to_string(c.instances); });
   row("per scene min/mean/max", [](const DatasetStats& c) {

@@ -24,18 +24,18 @@
 namespace pprnet::data {
 
 struct DatasetStatsOptions {
-  int min_instances = 0;             ///< only scenes with at least this many instances
-  int max_instances = 1 << 30;       ///< ... and at most this many
-  int bins = 10;                     ///< histogram bins over [0, 1] (≥ 1)
-  double half_visible = 0.5;         ///< "at least half visible": rate ≤ this
-  double hidden_threshold = 0.999;   ///< "fully hidden": rate ≥ this
+  int min_instances = 0;            ///< only scenes with at least this many instances
+  int max_instances = 1 << 30;      ///< ... and at most this many
+  int bins = 10;                    ///< histogram bins over [0, 1] (≥ 1)
+  double half_visible = 0.5;        ///< "at least half visible": rate ≤ this
+  double hidden_threshold = 0.999;  ///< "fully hidden": rate ≥ this
 };
 
 struct DatasetStats {
-  std::string source;             ///< the folder read
-  int64_t files = 0;              ///< gt files found (before the instance filter)
-  int64_t scenes = 0;             ///< scenes counted (within [min, max] instances)
-  int64_t instances = 0;          ///< instances of those scenes
+  std::string source;     ///< the folder read
+  int64_t files = 0;      ///< gt files found (before the instance filter)
+  int64_t scenes = 0;     ///< scenes counted (within [min, max] instances)
+  int64_t instances = 0;  ///< instances of those scenes
   int min_per_scene = 0, max_per_scene = 0;
   double mean_per_scene = 0;
   double share_half_visible = 0;  ///< fraction of instances with rate ≤ half_visible

@@ -86,8 +86,7 @@ double image_aspect(const Camera& c) { return (c.width / c.fu) / (c.height / c.f
 
 Camera frame_tote(const ToteOptions& tote, const Camera& intrinsics, double margin,
                   double headroom) {
-  PPRNET_CHECK(margin >= 1 && std::isfinite(margin), "frame_tote: margin = {} must be ≥ 1",
-               margin);
+  PPRNET_CHECK(margin >= 1 && std::isfinite(margin), "frame_tote: margin = {} must be ≥ 1", margin);
   PPRNET_CHECK(headroom >= 0, "frame_tote: headroom = {} m must be ≥ 0", headroom);
   Camera c = intrinsics;
   c.cu = (c.width - 1) / 2.0;

@@ -38,8 +38,9 @@ struct BulkSizingOptions {
 
 /// Size figures of one part (metres), as the sizing rule uses them.
 struct PartSize {
-  double e0 = 0, e1 = 0, e2 = 0;  ///< axis-aligned box extents in the part frame, sorted e0 ≥ e1 ≥ e2
-  double diameter = 0;            ///< 2 × bounding radius about the part's origin
+  double e0 = 0, e1 = 0,
+         e2 = 0;        ///< axis-aligned box extents in the part frame, sorted e0 ≥ e1 ≥ e2
+  double diameter = 0;  ///< 2 × bounding radius about the part's origin
 };
 PartSize part_size(const Part& part);
 
