@@ -61,9 +61,9 @@ void run(const Args& a) {
     std::printf(
         "bulk piles of %d (tote sized to the part): %lld scenes, %.1f s, %.2f scenes/s; per "
         "scene: physics %.1f ms, render %.1f ms, noise %.1f ms, write %.1f ms\n",
-        r.bulk_instances, static_cast<long long>(r.bulk_scenes), r.bulk_wall_s,
-        r.bulk_scenes_per_s, r.bulk_physics_ms_per_scene, r.bulk_render_ms_per_scene,
-        r.bulk_noise_ms_per_scene, r.bulk_write_ms_per_scene);
+        r.bulk_instances, static_cast<long long>(r.bulk_scenes), r.bulk_wall_s, r.bulk_scenes_per_s,
+        r.bulk_physics_ms_per_scene, r.bulk_render_ms_per_scene, r.bulk_noise_ms_per_scene,
+        r.bulk_write_ms_per_scene);
 }
 
 void setup(CLI::App& root) {

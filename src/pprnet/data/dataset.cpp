@@ -23,8 +23,8 @@ constexpr const char* kManifestName = "dataset.json";
 constexpr const char* kFormatName = "pprnet-sileane";
 // The dataset's own entries (removed by ExistingOutput::kOverwrite).
 const char* const kLayoutEntries[] = {
-    "depth",    "depth_gt",       "segmentation",      "gt",          "objects", "rgb",
-    "mesh.ply", "poseutils.json", "camera_params.txt", "dataset.json", "empty", "empty_gt"};
+    "depth",    "depth_gt",       "segmentation",      "gt",           "objects", "rgb",
+    "mesh.ply", "poseutils.json", "camera_params.txt", "dataset.json", "empty",   "empty_gt"};
 const char* const kImageFolders[] = {"depth", "depth_gt", "segmentation"};
 
 std::string join(const std::string& a, const std::string& b) { return (fs::path(a) / b).string(); }

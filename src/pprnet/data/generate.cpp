@@ -348,13 +348,13 @@ json generation_options_json(const GenerateOptions& o, const std::vector<Resolve
     objs.push_back(std::move(e));
   }
   json j = {{"objects", objs},
-          {"max_instances", o.max_instances},
-          {"name_prefix", o.name_prefix},
-          {"camera", io::camera_params_to_string(o.camera)},
-          {"noise", o.noise},
-          {"sensor", sensor_json(o.sensor)},
-          {"render_tote", o.render_tote},
-          {"pile", pile_json(o.pile)}};
+            {"max_instances", o.max_instances},
+            {"name_prefix", o.name_prefix},
+            {"camera", io::camera_params_to_string(o.camera)},
+            {"noise", o.noise},
+            {"sensor", sensor_json(o.sensor)},
+            {"render_tote", o.render_tote},
+            {"pile", pile_json(o.pile)}};
   // Only bulk runs carry the mode: scatter manifests stay as they were.
   if (o.pile_mode == PileMode::kBulk)
     j["pile_mode"] = {{"mode", "bulk"}, {"layers", o.bulk.layers}};
@@ -505,7 +505,8 @@ GenerateReport generate_dataset(const GenerateOptions& options) {
           // The empty bin, written (synchronously) before any scene of the
           // cycle is queued: a complete scene always has its empty image.
           ro.sensor.seed = empty_noise_seed(opt.seed, c);
-          const SceneRecord e = render_scene(renderer, handles, {}, cam, ro, empty_name, &rend, &noise);
+          const SceneRecord e =
+              render_scene(renderer, handles, {}, cam, ro, empty_name, &rend, &noise);
           writer.write_empty(empty_name, e.depth, e.depth_gt);
         }
         if (have == kc) {

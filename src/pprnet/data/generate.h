@@ -92,9 +92,9 @@ struct GenerateOptions {
   /// camera's intrinsics are re-placed above the tote (sim::frame_tote)
   /// unless `bulk_keep_camera` (e.g. Siléane's camera given by the user).
   PileMode pile_mode = PileMode::kScatter;
-  sim::BulkSizingOptions bulk;     ///< kBulk: layers (aspect is taken from the camera)
-  bool bulk_keep_tote = false;    ///< kBulk: keep pile.tote (the user gave --tote)
-  bool bulk_keep_camera = false;  ///< kBulk: keep `camera` where it is (the user gave --camera)
+  sim::BulkSizingOptions bulk;        ///< kBulk: layers (aspect is taken from the camera)
+  bool bulk_keep_tote = false;        ///< kBulk: keep pile.tote (the user gave --tote)
+  bool bulk_keep_camera = false;      ///< kBulk: keep `camera` where it is (the user gave --camera)
   std::string name_prefix = "scene";  ///< scene names "<prefix>_CCCC_KKK"
   Shard shard;
   ExistingOutput existing = ExistingOutput::kRefuse;

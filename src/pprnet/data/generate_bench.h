@@ -46,8 +46,8 @@ struct GenerateBenchResult {
   int bulk_instances = 0;
   int64_t bulk_scenes = 0;
   double bulk_wall_s = 0, bulk_scenes_per_s = 0;
-  double bulk_physics_ms_per_scene = 0, bulk_render_ms_per_scene = 0,
-         bulk_noise_ms_per_scene = 0, bulk_write_ms_per_scene = 0;
+  double bulk_physics_ms_per_scene = 0, bulk_render_ms_per_scene = 0, bulk_noise_ms_per_scene = 0,
+         bulk_write_ms_per_scene = 0;
 };
 
 /// Runs the benchmark; throws pprnet::Error on bad options.
