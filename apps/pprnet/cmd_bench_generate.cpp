@@ -28,10 +28,12 @@ void run(const Args& a) {
                               {"physics_ms_per_scene", r.physics_ms_per_scene},
                               {"render_ms_per_scene", r.render_ms_per_scene},
                               {"noise_ms_per_scene", r.noise_ms_per_scene},
+                              {"shadow_ms_per_scene", r.shadow_ms_per_scene},
                               {"write_ms", r.write_ms_per_scene},
                               {"render_ms", r.render_ms},
                               {"render_depth_only_ms", r.render_depth_only_ms},
                               {"noise_ms", r.noise_ms},
+                              {"shadow_ms", r.shadow_ms},
                               {"render_scene_instances", r.render_scene_instances}};
     std::printf("%s\n", j.dump().c_str());
     return;
@@ -41,13 +43,14 @@ void run(const Args& a) {
       static_cast<long long>(r.scenes), r.instances, r.part.c_str(), r.width, r.height, r.threads,
       r.wall_s, r.scenes_per_s);
   std::printf(
-      "  per scene (summed over workers): physics %.1f ms, render %.1f ms, noise %.1f ms, "
-      "write %.1f ms\n",
-      r.physics_ms_per_scene, r.render_ms_per_scene, r.noise_ms_per_scene, r.write_ms_per_scene);
+      "  per scene (summed over workers): physics %.1f ms, render %.1f ms, shadow rays %.1f ms, "
+      "noise %.1f ms, write %.1f ms\n",
+      r.physics_ms_per_scene, r.render_ms_per_scene, r.shadow_ms_per_scene, r.noise_ms_per_scene,
+      r.write_ms_per_scene);
   std::printf(
       "  one depth image with per-instance visibility (%d instances, all cores): %.1f ms "
-      "(depth + segmentation only: %.1f ms; sensor model: %.1f ms)\n",
-      r.render_scene_instances, r.render_ms, r.render_depth_only_ms, r.noise_ms);
+      "(depth + segmentation only: %.1f ms; shadow rays: %.1f ms; sensor model: %.1f ms)\n",
+      r.render_scene_instances, r.render_ms, r.render_depth_only_ms, r.shadow_ms, r.noise_ms);
 }
 
 void setup(CLI::App& root) {

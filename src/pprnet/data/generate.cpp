@@ -15,6 +15,7 @@
 #include <deque>
 #include <exception>
 #include <filesystem>
+#include <limits>
 #include <mutex>
 #include <set>
 #include <thread>
@@ -46,7 +47,15 @@ json sensor_json(const render::SensorModelOptions& s) {
           {"edge_band_px", s.edge_band_px},
           {"edge_dropout_prob", s.edge_dropout_prob},
           {"shadow_side", s.shadow_side},
-          {"quantize", s.quantize}};
+          {"quantize", s.quantize},
+          {"model", render::sensor_kind_name(s.model)},
+          {"baseline_m", {s.baseline_m.x(), s.baseline_m.y(), s.baseline_m.z()}},
+          {"use_second_camera", s.use_second_camera},
+          {"second_camera_m", {s.second_camera_m.x(), s.second_camera_m.y(), s.second_camera_m.z()}},
+          {"window_px", s.window_px},
+          {"window_support", s.window_support},
+          {"window_tol_m", s.window_tol_m},
+          {"shadow_epsilon_m", s.shadow_epsilon_m}};
 }
 
 json pile_json(const sim::PileOptions& p) {
@@ -221,14 +230,18 @@ double parse_number(const std::string& s, const std::string& what) {
 }
 }  // namespace
 
+json sensor_options_json(const render::SensorModelOptions& sensor) { return sensor_json(sensor); }
+
 void parse_noise_spec(const std::string& text, bool& noise, render::SensorModelOptions& sensor) {
   if (text == "none" || text == "off") {
     noise = false;
     return;
   }
   noise = true;
-  sensor = render::SensorModelOptions{};
+  sensor = render::structured_light_sensor();
   if (text == "default" || text.empty()) return;
+  // Split into key=value items.
+  std::vector<std::pair<std::string, std::string>> items;
   size_t start = 0;
   while (start <= text.size()) {
     size_t end = text.find(',', start);
@@ -238,12 +251,43 @@ void parse_noise_spec(const std::string& text, bool& noise, render::SensorModelO
     PPRNET_CHECK(eq != std::string::npos,
                  "--noise \"{}\": entry \"{}\" is not key=value (or use none / default)", text,
                  item);
-    const std::string key = item.substr(0, eq);
+    items.emplace_back(item.substr(0, eq), item.substr(eq + 1));
+    start = end + 1;
+  }
+  // The model: given, or band when a band-only key is used (specs written
+  // before the structured-light model), else structured light.
+  static const std::set<std::string> band_keys{"edge_jump", "edge_band", "edge_dropout",
+                                                "shadow_side"};
+  static const std::set<std::string> sl_keys{
+      "baseline_x", "baseline_y", "baseline_z", "baseline", "baseline_angle", "second_camera",
+      "second_x",   "second_y",   "second_z",   "window",   "support",        "window_tol",
+      "shadow_eps"};
+  bool model_given = false, band = false;
+  for (const auto& [key, value] : items) {
+    if (key != "model") continue;
+    PPRNET_CHECK(!model_given, "--noise model: given twice");
+    model_given = true;
+    PPRNET_CHECK(value == "band" || value == "structured-light",
+                 "--noise model: \"{}\" (expected band or structured-light)", value);
+    band = value == "band";
+  }
+  if (!model_given)
+    for (const auto& kv : items) band |= band_keys.count(kv.first) > 0;
+  if (band) sensor = render::SensorModelOptions{};  // the band model's defaults
+  double length = -1, angle_deg = std::numeric_limits<double>::quiet_NaN();
+  for (const auto& [key, value] : items) {
+    if (key == "model") continue;
     const std::string what = fmt::format("--noise {}", key);
-    const double v = parse_number(item.substr(eq + 1), what);
+    PPRNET_CHECK(!(band && sl_keys.count(key)), "{}: only for model=structured-light", what);
+    PPRNET_CHECK(!(!band && band_keys.count(key)), "{}: only for model=band", what);
+    const double v = parse_number(value, what);
     const auto non_negative = [&](double x) {
       PPRNET_CHECK(x >= 0, "{}: must be ≥ 0 (got {})", what, x);
       return x;
+    };
+    const auto flag = [&](double x) {
+      PPRNET_CHECK(x == 0 || x == 1, "{}: must be 0 or 1 (got {})", what, x);
+      return x == 1;
     };
     if (key == "sigma_a") {
       sensor.sigma_a_m = non_negative(v);
@@ -267,16 +311,57 @@ void parse_noise_spec(const std::string& text, bool& noise, render::SensorModelO
       PPRNET_CHECK(v == 1 || v == -1, "{}: must be +1 or -1 (got {})", what, v);
       sensor.shadow_side = static_cast<int>(v);
     } else if (key == "quantize") {
-      PPRNET_CHECK(v == 0 || v == 1, "{}: must be 0 or 1 (got {})", what, v);
-      sensor.quantize = v == 1;
+      sensor.quantize = flag(v);
+    } else if (key == "baseline_x") {
+      sensor.baseline_m.x() = v;
+    } else if (key == "baseline_y") {
+      sensor.baseline_m.y() = v;
+    } else if (key == "baseline_z") {
+      sensor.baseline_m.z() = v;
+    } else if (key == "baseline") {
+      PPRNET_CHECK(v > 0 && v < 10, "{}: must be a length in (0, 10) m (got {})", what, v);
+      length = v;
+    } else if (key == "baseline_angle") {
+      angle_deg = v;
+    } else if (key == "second_camera") {
+      sensor.use_second_camera = flag(v);
+    } else if (key == "second_x") {
+      sensor.second_camera_m.x() = v;
+    } else if (key == "second_y") {
+      sensor.second_camera_m.y() = v;
+    } else if (key == "second_z") {
+      sensor.second_camera_m.z() = v;
+    } else if (key == "window") {
+      PPRNET_CHECK(v >= 1 && v <= 101 && v == std::floor(v) && std::fmod(v, 2) == 1,
+                   "{}: must be an odd pixel count in 1…101 (got {})", what, v);
+      sensor.window_px = static_cast<int>(v);
+    } else if (key == "support") {
+      PPRNET_CHECK(v >= 0 && v <= 1, "{}: must be a fraction in [0, 1] (got {})", what, v);
+      sensor.window_support = v;
+    } else if (key == "window_tol") {
+      PPRNET_CHECK(v > 0, "{}: must be > 0 m (got {})", what, v);
+      sensor.window_tol_m = v;
+    } else if (key == "shadow_eps") {
+      sensor.shadow_epsilon_m = non_negative(v);
     } else {
       fail(
-          "--noise: unknown key \"{}\" (known: sigma_a, sigma_b, grazing_start, grazing_power, "
-          "edge_jump, edge_band, edge_dropout, shadow_side, quantize)",
+          "--noise: unknown key \"{}\" (known: model, sigma_a, sigma_b, grazing_start, "
+          "grazing_power, quantize; band: edge_jump, edge_band, edge_dropout, shadow_side; "
+          "structured-light: baseline_x, baseline_y, baseline_z, baseline, baseline_angle, "
+          "second_camera, second_x, second_y, second_z, window, support, window_tol, shadow_eps)",
           key);
     }
-    start = end + 1;
   }
+  // baseline / baseline_angle: the projector's offset in the image plane
+  // (angle from +x towards +y, degrees), over baseline_x/y (z kept).
+  if (length > 0 || std::isfinite(angle_deg)) {
+    Vec3& b = sensor.baseline_m;
+    const double L = length > 0 ? length : std::hypot(b.x(), b.y());
+    const double a = std::isfinite(angle_deg) ? angle_deg * M_PI / 180.0 : std::atan2(b.y(), b.x());
+    b.x() = L * std::cos(a);
+    b.y() = L * std::sin(a);
+  }
+  render::validate_sensor_options(sensor);
 }
 
 void parse_tote_spec(const std::string& text, sim::ToteOptions& tote) {
@@ -334,7 +419,7 @@ json generation_options_json(const GenerateOptions& o, const std::vector<Resolve
 SceneRecord render_scene(render::Renderer& renderer, const std::vector<int>& mesh_handles,
                          const std::vector<SceneInstance>& instances, const Camera& camera,
                          const SceneRenderOptions& opt, const std::string& name, double* render_s,
-                         double* noise_s) {
+                         double* noise_s, double* shadow_s) {
   renderer.clear_instances();
   for (const auto& inst : instances) {
     PPRNET_CHECK(inst.class_id >= 0 && inst.class_id < static_cast<int>(mesh_handles.size()),
@@ -354,12 +439,19 @@ SceneRecord render_scene(render::Renderer& renderer, const std::vector<int>& mes
   rec.name = name;
   const auto t1 = Clock::now();
   if (opt.noise) {
-    rec.depth = render::apply_sensor_model(rr.depth, rr.normals, camera, opt.sensor);
+    Image<uint8_t> lit;
+    if (opt.sensor.model == render::SensorKind::kStructuredLight) {
+      lit = renderer.lit_mask(camera, rr.depth, rr.normals, render::sensor_emitters(opt.sensor),
+                              opt.sensor.shadow_epsilon_m, opt.render_threads);
+      if (shadow_s) *shadow_s += seconds_since(t1);
+    }
+    const auto t2 = Clock::now();
+    rec.depth = render::apply_sensor_model(rr.depth, rr.normals, camera, opt.sensor, lit);
+    if (noise_s) *noise_s += seconds_since(t2);
   } else {
     // Still quantised to the file encoding when written; same as depth_gt.
     rec.depth = rr.depth;
   }
-  if (noise_s) *noise_s += seconds_since(t1);
   rec.depth_gt = std::move(rr.depth);
   rec.segmentation = std::move(rr.segmentation);
   rec.gt.reserve(instances.size());
@@ -470,7 +562,7 @@ GenerateReport generate_dataset(const GenerateOptions& opt) {
           progress.tick(kc);
           continue;
         }
-        double physics = 0, rend = 0, noise = 0;
+        double physics = 0, rend = 0, noise = 0, shadow = 0;
         int64_t written = 0, skipped = 0, unsettled = 0;
         simulator.reset(cycle_seed(opt.seed, c));
         int last_k = 0;
@@ -497,7 +589,7 @@ GenerateReport generate_dataset(const GenerateOptions& opt) {
             for (const auto& o : s.objects)
               inst.push_back({o.part_index, o.T_world_obj, o.instance_id});
             ro.sensor.seed = noise_seed(opt.seed, c, s.k);
-            async_writer.push(render_scene(renderer, handles, inst, cam, ro, name, &rend, &noise));
+            async_writer.push(render_scene(renderer, handles, inst, cam, ro, name, &rend, &noise, &shadow));
             ++written;
           }
           std::lock_guard<std::mutex> lock(mu);
@@ -511,6 +603,7 @@ GenerateReport generate_dataset(const GenerateOptions& opt) {
         report.physics_s += physics;
         report.render_s += rend;
         report.noise_s += noise;
+        report.shadow_s += shadow;
         report.scenes_written += written;
         report.scenes_skipped += skipped;
         report.states_unsettled += unsettled;

@@ -51,12 +51,28 @@ struct Shard {
 Shard parse_shard(const std::string& text);
 
 /// Applies a sensor-noise specification (CLI --noise): "none" (the noisy
-/// depth is the ideal one), "default" (render::SensorModelOptions{}), or a
-/// comma-separated list of key=value over the defaults: sigma_a (m),
-/// sigma_b (1/m), grazing_start (deg), grazing_power, edge_jump (m),
-/// edge_band (px), edge_dropout (probability), shadow_side (+1/-1),
-/// quantize (0/1). Throws pprnet::Error naming the bad key or value.
+/// depth is the ideal one), "default" (render::structured_light_sensor(),
+/// the fitted structured-light model), or a comma-separated list of
+/// key=value over a model's defaults:
+///   model = structured-light | band (default: structured-light, or band
+///     when a band-only key is given without model=, as specs written
+///     before the structured-light model were);
+///   both: sigma_a (m), sigma_b (1/m), grazing_start (deg), grazing_power,
+///     quantize (0/1);
+///   band (over render::SensorModelOptions{}): edge_jump (m), edge_band
+///     (px), edge_dropout (probability), shadow_side (+1/-1);
+///   structured-light (over structured_light_sensor()): baseline_x,
+///     baseline_y, baseline_z (projector in the camera frame, m), or
+///     baseline (length, m) and baseline_angle (deg, in the image plane from
+///     +x towards +y) which override x/y; second_camera (0/1), second_x,
+///     second_y, second_z (m); window (odd px), support (fraction),
+///     window_tol (m); shadow_eps (m).
+/// Example: "model=structured-light,baseline=0.2,baseline_angle=180,window=7".
+/// Throws pprnet::Error naming the bad key or value.
 void parse_noise_spec(const std::string& text, bool& noise, render::SensorModelOptions& sensor);
+
+/// The sensor options as JSON (the manifest's "sensor").
+nlohmann::json sensor_options_json(const render::SensorModelOptions& sensor);
 
 /// Parses a tote size "LxWxH" (inner length, width, height, metres, e.g.
 /// "0.6x0.4x0.2") into `tote` (wall unchanged). Throws naming the bad value.
@@ -69,8 +85,9 @@ struct GenerateOptions {
   int max_instances = 30;            ///< K: instances dropped per cycle (≥ 1)
   uint64_t seed = 0;                 ///< master seed
   Camera camera = default_camera();  ///< see io/camera_io.h; must see the tote
-  /// Sensor model of the noisy depth; its `seed` is ignored (derived per scene).
-  render::SensorModelOptions sensor;
+  /// Sensor model of the noisy depth; its `seed` is ignored (derived per
+  /// scene). Default: the fitted structured-light model.
+  render::SensorModelOptions sensor = render::structured_light_sensor();
   bool noise = true;  ///< false: the noisy depth is the ideal one
   /// Physics and tote. max_instances, class_weights and seed are set from the
   /// fields above and the objects' weights.
@@ -100,6 +117,7 @@ struct GenerateReport {
   int64_t states_unsettled = 0;   ///< written although not every body came to rest
   int64_t instances_removed = 0;  ///< fell out of the tote (not in any scene)
   double physics_s = 0, render_s = 0, noise_s = 0, write_s = 0;
+  double shadow_s = 0;  ///< the sensor's shadow rays (Renderer::lit_mask), beside noise_s
   double wall_s = 0;                  ///< whole run
   std::vector<std::string> warnings;  ///< one line each (also logged)
   double scenes_per_s() const { return wall_s > 0 ? scenes_written / wall_s : 0; }
@@ -129,7 +147,8 @@ struct SceneInstance {
 };
 
 struct SceneRenderOptions {
-  render::SensorModelOptions sensor;  ///< seed used as given
+  /// Seed used as given. Default: the fitted structured-light model.
+  render::SensorModelOptions sensor = render::structured_light_sensor();
   bool noise = true;
   bool write_class = true;  ///< gt entries carry "class" (multi-class datasets)
   int render_threads = 0;   ///< RenderOptions::num_threads (0: all cores)
@@ -137,10 +156,13 @@ struct SceneRenderOptions {
 
 /// Renders a scene (ideal depth, noisy depth, segmentation, occlusion rates)
 /// with an already populated renderer: meshes added in class order, the bin
-/// set if wanted; instances are replaced by `instances`.
+/// set if wanted; instances are replaced by `instances`. Times (seconds)
+/// are added to *render_s (ideal render), *noise_s (apply_sensor_model) and
+/// *shadow_s (the structured-light model's shadow rays).
 SceneRecord render_scene(render::Renderer& renderer, const std::vector<int>& mesh_handles,
                          const std::vector<SceneInstance>& instances, const Camera& camera,
                          const SceneRenderOptions& opt, const std::string& name,
-                         double* render_s = nullptr, double* noise_s = nullptr);
+                         double* render_s = nullptr, double* noise_s = nullptr,
+                         double* shadow_s = nullptr);
 
 }  // namespace pprnet::data

@@ -72,6 +72,7 @@ GenerateBenchResult bench_generate(const GenerateBenchOptions& opt) {
   r.render_ms_per_scene = rep.render_s * per;
   r.noise_ms_per_scene = rep.noise_s * per;
   r.write_ms_per_scene = rep.write_s * per;
+  r.shadow_ms_per_scene = rep.shadow_s * per;
 
   // The last scene (the fullest pile) rendered on its own.
   const SileaneDataset ds(dir);
@@ -86,7 +87,7 @@ GenerateBenchResult bench_generate(const GenerateBenchOptions& opt) {
   const std::vector<int> handles{renderer.add_mesh(obj.part.mesh)};
   renderer.set_bin(sim::tote_mesh(g.pile.tote));
   for (const auto& e : gt) renderer.add_instance(handles[0], e.T_world_obj, e.segmentation_id);
-  std::vector<double> full, depth_only, noise;
+  std::vector<double> full, depth_only, noise, shadow;
   render::RenderOptions with_occ;
   with_occ.compute_normals = true;
   render::RenderOptions no_occ;
@@ -99,15 +100,23 @@ GenerateBenchResult bench_generate(const GenerateBenchOptions& opt) {
     t0 = Clock::now();
     renderer.render(opt.camera, no_occ);
     depth_only.push_back(ms_since(t0));
-    render::SensorModelOptions so;
+    render::SensorModelOptions so = g.sensor;
     so.seed = static_cast<uint64_t>(i);
     t0 = Clock::now();
-    render::apply_sensor_model(rr.depth, rr.normals, opt.camera, so);
+    Image<uint8_t> lit;
+    if (so.model == render::SensorKind::kStructuredLight) {
+      lit = renderer.lit_mask(opt.camera, rr.depth, rr.normals, render::sensor_emitters(so),
+                              so.shadow_epsilon_m);
+    }
+    shadow.push_back(ms_since(t0));
+    t0 = Clock::now();
+    render::apply_sensor_model(rr.depth, rr.normals, opt.camera, so, lit);
     noise.push_back(ms_since(t0));
   }
   r.render_ms = median(full);
   r.render_depth_only_ms = median(depth_only);
   r.noise_ms = median(noise);
+  r.shadow_ms = median(shadow);
   return r;
 }
 

@@ -31,11 +31,13 @@ struct GenerateBenchResult {
   /// Per scene, summed over workers (wall-clock of each stage).
   double physics_ms_per_scene = 0, render_ms_per_scene = 0, noise_ms_per_scene = 0,
          write_ms_per_scene = 0;
+  double shadow_ms_per_scene = 0;  ///< structured-light shadow rays (Renderer::lit_mask)
   /// One render of the last scene (K instances): depth + segmentation +
   /// per-instance visibility (occlusion rates), all cores; median of repeats.
   double render_ms = 0;
   double render_depth_only_ms = 0;  ///< the same without occlusion rates
-  double noise_ms = 0;              ///< the sensor model on that image, median
+  double noise_ms = 0;              ///< the sensor model on that image (lit mask given), median
+  double shadow_ms = 0;             ///< its shadow rays (Renderer::lit_mask), median
   int render_scene_instances = 0;   ///< instances in that scene (after settling)
 };
 

@@ -40,7 +40,8 @@ struct RenderGtOptions {
   Camera camera = default_camera();
   std::string out_dir;
   std::string scene_name;             ///< empty: the gt file's stem
-  render::SensorModelOptions sensor;  ///< noise model; its seed is used as given
+  /// Noise model; its seed is used as given. Default: the fitted structured-light model.
+  render::SensorModelOptions sensor = render::structured_light_sensor();
   bool noise = true;
   Backdrop backdrop = Backdrop::kNone;
   sim::ToteOptions tote;  ///< for Backdrop::kTote

@@ -52,7 +52,7 @@ std::vector<uint8_t> read_whole_file(const std::string& path) {
   return buf;
 }
 
-enum class Want { kGray16, kRgb8 };
+enum class Want { kGray16, kRgb8, kRgba8 };
 
 // Decoded pixels land in `out` (resized here). Returns false with
 // st->message set on a libpng error.
@@ -133,12 +133,19 @@ bool decode(const std::vector<uint8_t>& buf, Want want, std::vector<uint16_t>* o
       png_set_gray_to_rgb(png);
     if (bit_depth == 16) png_set_strip_16(png);
     if (bit_depth < 8) png_set_packing(png);
-    if (color & PNG_COLOR_MASK_ALPHA) png_set_strip_alpha(png);
+    const int nc = want == Want::kRgba8 ? 4 : 3;
+    if (want == Want::kRgba8) {
+      if (png_get_valid(png, info, PNG_INFO_tRNS)) png_set_tRNS_to_alpha(png);
+      if (!(color & PNG_COLOR_MASK_ALPHA)) png_set_add_alpha(png, 0xFF, PNG_FILLER_AFTER);
+    } else if (color & PNG_COLOR_MASK_ALPHA) {
+      png_set_strip_alpha(png);
+    }
     png_read_update_info(png, info);
     const size_t rowbytes = png_get_rowbytes(png, info);
-    if (rowbytes != static_cast<size_t>(w) * 3) png_error(png, "cannot convert to 8-bit RGB");
-    d->channels = 3;
-    out8->assign(static_cast<size_t>(w) * h * 3, 0);
+    if (rowbytes != static_cast<size_t>(w) * nc)
+      png_error(png, nc == 4 ? "cannot convert to 8-bit RGBA" : "cannot convert to 8-bit RGB");
+    d->channels = nc;
+    out8->assign(static_cast<size_t>(w) * h * nc, 0);
     rows->resize(h);
     for (png_uint_32 y = 0; y < h; ++y) (*rows)[y] = out8->data() + rowbytes * y;
     png_read_image(png, rows->data());
@@ -228,6 +235,20 @@ ImageRGB8 read_png_rgb(const std::string& path) {
   img.width = d.width;
   img.height = d.height;
   img.channels = 3;
+  return img;
+}
+
+ImageRGB8 read_png_rgba(const std::string& path) {
+  const std::vector<uint8_t> buf = read_whole_file(path);
+  ImageRGB8 img;
+  Decoded d;
+  PngErrorState st;
+  if (!decode(buf, Want::kRgba8, nullptr, &img.data, &d, &st)) {
+    fail("{}: cannot read PNG: {}", path, st.message);
+  }
+  img.width = d.width;
+  img.height = d.height;
+  img.channels = 4;
   return img;
 }
 

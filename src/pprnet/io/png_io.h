@@ -59,6 +59,10 @@ void write_png16(const std::string& path, const Image16& img);
 void write_png_rgb(const std::string& path, const ImageRGB8& img);
 /// Reads an 8-bit RGB (or RGBA, alpha dropped) PNG — for tests and tools.
 ImageRGB8 read_png_rgb(const std::string& path);
+/// Reads any 8-bit (or 16-bit, stripped) colour or grey PNG as 4 channels
+/// R, G, B, A (alpha 255 where the file has none; tRNS becomes alpha).
+/// Throws pprnet::Error naming the file on a truncated or corrupt file.
+ImageRGB8 read_png_rgba(const std::string& path);
 
 /// Encodes depth z (metres) to the 16-bit value: round((z − clip_start) /
 /// (clip_end − clip_start) · 65535), clamped to [0, 65534]; z ≤ 0, non-finite

@@ -551,4 +551,99 @@ RenderResult Renderer::render(const Camera& cam, const RenderOptions& opts) cons
   return out;
 }
 
+Image<uint8_t> Renderer::lit_mask(const Camera& cam, const DepthImage& depth,
+                                  const Image<float>& normals,
+                                  const std::vector<Vec3>& emitters, double eps,
+                                  int num_threads) const {
+  cam.validate("Renderer::lit_mask camera");
+  const int W = cam.width, H = cam.height;
+  PPRNET_CHECK(depth.width == W && depth.height == H && depth.channels == 1,
+               "Renderer::lit_mask: depth image {}x{}x{} does not match the camera's {}x{}",
+               depth.width, depth.height, depth.channels, W, H);
+  const bool have_normals = !normals.empty();
+  PPRNET_CHECK(!have_normals || (normals.width == W && normals.height == H &&
+                                 normals.channels == 3),
+               "Renderer::lit_mask: normal image {}x{}x{} does not match the camera's {}x{}x3",
+               normals.width, normals.height, normals.channels, W, H);
+  PPRNET_CHECK(eps >= 0 && std::isfinite(eps), "Renderer::lit_mask: epsilon_m {} must be ≥ 0",
+               eps);
+  for (const Vec3& e : emitters)
+    PPRNET_CHECK(e.allFinite(), "Renderer::lit_mask: an emitter position is not finite");
+  impl_->commit();
+  const Impl& im = *impl_;
+  Image<uint8_t> lit(W, H, 1, 0);
+  const Mat3& Rwc = cam.T_world_cam.R;
+  const Vec3& twc = cam.T_world_cam.t;
+  const int nthreads = num_threads > 0 ? num_threads : omp_get_max_threads();
+  const int tiles_x = (W + 3) / 4, tiles_y = (H + 3) / 4;
+#pragma omp parallel num_threads(nthreads)
+  {
+    RayContext rc;  // the filter functions expect it; collect = false: plain rays
+    rtcInitIntersectContext(&rc.ctx);
+    rc.geom_to_instance = im.geom_to_instance.data();
+    rc.num_geoms = static_cast<unsigned>(im.geom_to_instance.size());
+    rc.instancing = im.mode == InstanceMode::kInstancing;
+    alignas(64) RTCRay16 ray;
+    alignas(64) int valid[16];
+#pragma omp for schedule(dynamic, 8)
+    for (int tile = 0; tile < tiles_x * tiles_y; ++tile) {
+      const int x0 = (tile % tiles_x) * 4, y0 = (tile / tiles_x) * 4;
+      uint8_t all_lit[16];
+      for (int l = 0; l < 16; ++l) all_lit[l] = 1;
+      for (const Vec3& e : emitters) {
+        bool any = false;
+        for (int l = 0; l < 16; ++l) {
+          const int x = x0 + (l & 3), y = y0 + (l >> 2);
+          valid[l] = 0;
+          if (x >= W || y >= H || !all_lit[l]) continue;
+          const size_t pix = static_cast<size_t>(y) * W + x;
+          const double z = depth.data[pix];
+          if (!(z > 0)) {
+            all_lit[l] = 0;
+            continue;
+          }
+          Vec3 p = cam.ray_direction(x, y) * z;
+          if (have_normals) {
+            const float* n = &normals.data[pix * 3];
+            p += eps * Vec3(n[0], n[1], n[2]);  // unit or zero
+          }
+          Vec3 d = e - p;
+          const double len = d.norm();
+          if (!(len > 2 * eps)) continue;  // at the emitter: lit
+          d /= len;
+          const Vec3 pw = Rwc * p + twc, dw = Rwc * d;
+          ray.org_x[l] = static_cast<float>(pw.x());
+          ray.org_y[l] = static_cast<float>(pw.y());
+          ray.org_z[l] = static_cast<float>(pw.z());
+          ray.dir_x[l] = static_cast<float>(dw.x());
+          ray.dir_y[l] = static_cast<float>(dw.y());
+          ray.dir_z[l] = static_cast<float>(dw.z());
+          ray.tnear[l] = static_cast<float>(eps);
+          ray.tfar[l] = static_cast<float>(len - eps);
+          ray.time[l] = 0.0f;
+          ray.mask[l] = kMaskAll;  // Debian's Embree filters masked rays
+          ray.id[l] = static_cast<unsigned>(l);
+          ray.flags[l] = 0;
+          valid[l] = -1;
+          any = true;
+        }
+        if (!any) continue;
+        rtcOccluded16(valid, im.top, &rc.ctx, &ray);
+        for (int l = 0; l < 16; ++l) {
+          // An occluded ray comes back with tfar = −inf.
+          if (valid[l] && !(ray.tfar[l] >= 0)) all_lit[l] = 0;
+        }
+      }
+      for (int l = 0; l < 16; ++l) {
+        const int x = x0 + (l & 3), y = y0 + (l >> 2);
+        if (x >= W || y >= H) continue;
+        const size_t pix = static_cast<size_t>(y) * W + x;
+        lit.data[pix] = all_lit[l] && depth.data[pix] > 0 ? 1 : 0;
+      }
+    }
+  }
+  im.check_device("rtcOccluded");
+  return lit;
+}
+
 }  // namespace pprnet::render

@@ -113,6 +113,19 @@ class Renderer {
   /// Renders the scene as seen by `camera` (validated; throws pprnet::Error).
   RenderResult render(const Camera& camera, const RenderOptions& opts = {}) const;
 
+  /// Which pixels of a rendered ideal `depth` ([H][W], metres, 0 = none) see
+  /// every emitter: a shadow ray from the pixel's surface point
+  /// p = z·((u − cu)/fu, (v − cv)/fv, 1) (camera frame) towards each emitter
+  /// position e (camera frame, metres: a projector, a second camera) must
+  /// reach e unoccluded (rtcOccluded, every geometry, the bin included).
+  /// The ray starts `epsilon_m` off the surface: along `normals` ([H][W][3],
+  /// RenderResult::normals, facing the camera) where given and non-zero, and
+  /// as tnear. Returns [H][W] 1 = lit by all, 0 = shadowed or no depth.
+  /// Throws pprnet::Error when sizes disagree with the camera.
+  Image<uint8_t> lit_mask(const Camera& camera, const DepthImage& depth,
+                          const Image<float>& normals, const std::vector<Vec3>& emitters_cam,
+                          double epsilon_m = 0.0005, int num_threads = 0) const;
+
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
