@@ -1,5 +1,6 @@
 // pprnet bench generate — dataset generation speed (pprnet/data/generate_bench.h).
 #include "command.h"
+#include "pprnet/data/generate.h"
 #include "pprnet/data/generate_bench.h"
 
 #include <nlohmann/json.hpp>
@@ -11,13 +12,18 @@ namespace {
 
 struct Args {
   pprnet::data::GenerateBenchOptions opt;
+  std::string noise = "default";
   bool json = false;
 };
 
 void run(const Args& a) {
-  const pprnet::data::GenerateBenchResult r = pprnet::data::bench_generate(a.opt);
+  pprnet::data::GenerateBenchOptions opt = a.opt;
+  pprnet::data::parse_noise_spec(a.noise, opt.noise, opt.sensor);
+  const pprnet::data::GenerateBenchResult r = pprnet::data::bench_generate(opt);
   if (a.json) {
     const nlohmann::json j = {{"part", r.part},
+                              {"sensor", opt.noise ? pprnet::render::sensor_kind_name(opt.sensor.model)
+                                                   : "none"},
                               {"width", r.width},
                               {"height", r.height},
                               {"instances", r.instances},
@@ -67,6 +73,8 @@ void setup(CLI::App& root) {
   cmd->add_option("--threads", a->opt.threads, "Generation workers (0: all cores)")
       ->capture_default_str();
   cmd->add_option("--seed", a->opt.seed, "Seed")->capture_default_str();
+  cmd->add_option("--noise", a->noise, "Sensor model: default | none | key=value,... (as generate)")
+      ->capture_default_str();
   cmd->add_option("--work-dir", a->opt.work_dir, "Write the dataset here and keep it");
   cmd->add_flag("--json", a->json, "One JSON object");
   cmd->callback([a] { run(*a); });

@@ -52,6 +52,8 @@ GenerateBenchResult bench_generate(const GenerateBenchOptions& opt) {
   g.seed = opt.seed;
   g.camera = opt.camera;
   g.threads = opt.threads;
+  g.sensor = opt.sensor;
+  g.noise = opt.noise;
   g.progress = false;
   g.existing = ExistingOutput::kOverwrite;
   const GenerateReport rep = generate_dataset(g);

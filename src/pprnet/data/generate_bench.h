@@ -5,6 +5,7 @@
 #pragma once
 
 #include "pprnet/io/camera_io.h"
+#include "pprnet/render/sensor_model.h"
 
 #include <cstdint>
 #include <string>
@@ -19,6 +20,9 @@ struct GenerateBenchOptions {
   int threads = 0;                   ///< generation workers (0: all cores)
   Camera camera = default_camera();  ///< 506×474
   uint64_t seed = 1;
+  /// The noisy depth's sensor model (generation's default: structured light).
+  render::SensorModelOptions sensor = render::structured_light_sensor();
+  bool noise = true;
   std::string work_dir;  ///< where the dataset is written (empty: a temporary folder, removed)
 };
 

@@ -44,8 +44,9 @@ struct SensorFitOptions {
   Backdrop backdrop = Backdrop::kFloor;  ///< Siléane's floor is near world z = 0
   std::string reference_png;             ///< the reference noisy depth picture
   std::string reference_gt_png;          ///< its ideal depth picture (alignment); optional
-  std::vector<double> baselines_m = {0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4};
-  std::vector<double> angles_deg = {0, 30, 60, 90, 120, 150, 180, 210, 240, 270, 300, 330};
+  std::vector<double> baselines_m = {0.05, 0.1, 0.15, 0.175, 0.2, 0.225, 0.25, 0.3, 0.4};
+  std::vector<double> angles_deg = {0,   15,  30,  45,  60,  75,  90,  105, 120, 135, 150, 165,
+                                    180, 195, 210, 225, 240, 255, 270, 285, 300, 315, 330, 345};
   std::vector<int> windows_px = {1, 3, 5, 7, 9, 11};
   std::vector<double> supports = {0.3, 0.4, 0.5, 0.6, 0.7, 0.8};
   std::vector<double> tolerances_m = {0.002, 0.004, 0.008};

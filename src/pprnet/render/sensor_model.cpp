@@ -31,11 +31,12 @@ const char* sensor_kind_name(SensorKind k) {
 SensorModelOptions structured_light_sensor() {
   SensorModelOptions o;
   o.model = SensorKind::kStructuredLight;
-  // Fitted to Siléane's noisy depth of bunny_3_080 (docs/rendering.md).
-  o.baseline_m = Vec3(0.1, 0.0, 0.0);
-  o.window_px = 5;
+  // Fitted to Siléane's noisy depth of bunny_3_080 (docs/rendering.md,
+  // `pprnet sensor fit`): missing 16.8 % (Siléane 16.6 %), mask IoU 0.512.
+  o.baseline_m = Vec3(0.2, 0.0, 0.0);
+  o.window_px = 7;
   o.window_support = 0.5;
-  o.window_tol_m = 0.004;
+  o.window_tol_m = 0.008;
   return o;
 }
 
@@ -142,15 +143,26 @@ DepthImage apply_structured_light(const DepthImage& ideal, const Image<float>& n
       if (!ok[pix]) continue;
       const double z = ideal.data[pix];
       if (r > 0) {
-        int support = 0, total = 0;
-        for (int yy = std::max(0, y - r); yy <= std::min(H - 1, y + r); ++yy) {
-          for (int xx = std::max(0, x - r); xx <= std::min(W - 1, x + r); ++xx) {
-            const size_t q = static_cast<size_t>(yy) * W + xx;
-            ++total;
-            support += ok[q] && std::abs(ideal.data[q] - z) <= o.window_tol_m;
+        // Count supporting pixels; stop as soon as the outcome is known.
+        const int x0 = std::max(0, x - r), x1 = std::min(W - 1, x + r);
+        const int y0 = std::max(0, y - r), y1 = std::min(H - 1, y + r);
+        const int total = (x1 - x0 + 1) * (y1 - y0 + 1);
+        const int need = static_cast<int>(std::ceil(o.window_support * total - 1e-9));
+        const float zf = static_cast<float>(z), tol = static_cast<float>(o.window_tol_m);
+        int support = 0, failed = 0;
+        bool decided = support >= need;
+        for (int yy = y0; yy <= y1 && !decided; ++yy) {
+          const size_t row = static_cast<size_t>(yy) * W;
+          for (int xx = x0; xx <= x1; ++xx) {
+            if (ok[row + xx] && std::abs(ideal.data[row + xx] - zf) <= tol) {
+              if (++support >= need) break;
+            } else if (++failed > total - need) {
+              break;
+            }
           }
+          decided = support >= need || failed > total - need;
         }
-        if (support < o.window_support * total) continue;
+        if (support < need) continue;
       }
       out.data[pix] = static_cast<float>(noisy_value(z, pix, cam, o));
     }
