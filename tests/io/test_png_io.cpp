@@ -162,3 +162,42 @@ TEST(PngIo, DepthEncodingRoundTrip) {
   EXPECT_NEAR(back(1, 0), 1.2, q);
   EXPECT_NEAR(back(2, 1), 1.5, q);
 }
+
+// RGBA reading: an RGB file comes back with alpha 255, a grey one widened;
+// truncated or corrupt files throw naming the file.
+TEST(PngIo, ReadRgbaAddsOpaqueAlphaAndRefusesCorruptFiles) {
+  std::mt19937 rng(11);
+  ImageRGB8 img(21, 13, 3);
+  for (auto& v : img.data) v = static_cast<uint8_t>(rng());
+  const std::string path = tmp_path("rgba.png");
+  io::write_png_rgb(path, img);
+  const ImageRGB8 back = io::read_png_rgba(path);
+  ASSERT_EQ(back.width, 21);
+  ASSERT_EQ(back.height, 13);
+  ASSERT_EQ(back.channels, 4);
+  for (int y = 0; y < 13; ++y) {
+    for (int x = 0; x < 21; ++x) {
+      for (int c = 0; c < 3; ++c) ASSERT_EQ(back(x, y, c), img(x, y, c));
+      ASSERT_EQ(back(x, y, 3), 255);
+    }
+  }
+  // A 16-bit grey file: stripped to 8 bits, grey copied to R, G, B.
+  Image16 g(4, 3, 1, 0);
+  for (size_t i = 0; i < g.data.size(); ++i) g.data[i] = static_cast<uint16_t>(i * 257 * 20);
+  const std::string gpath = tmp_path("grey16.png");
+  io::write_png16(gpath, g);
+  const ImageRGB8 gb = io::read_png_rgba(gpath);
+  ASSERT_EQ(gb.channels, 4);
+  for (size_t i = 0; i < g.data.size(); ++i) {
+    EXPECT_EQ(gb.data[i * 4 + 0], g.data[i] >> 8);
+    EXPECT_EQ(gb.data[i * 4 + 1], gb.data[i * 4 + 0]);
+    EXPECT_EQ(gb.data[i * 4 + 3], 255);
+  }
+  const std::string bytes = read_bytes(path);
+  const std::string cut = tmp_path("rgba_truncated.png");
+  for (size_t n : {size_t{0}, size_t{8}, size_t{30}, bytes.size() / 2, bytes.size() - 13}) {
+    write_bytes(cut, bytes.substr(0, n));
+    const std::string e = error_of([&] { io::read_png_rgba(cut); });
+    EXPECT_NE(e.find(cut), std::string::npos) << "cut at " << n << ": " << e;
+  }
+}
