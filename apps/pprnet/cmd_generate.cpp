@@ -68,12 +68,12 @@ void run(const Args& a) {
   const double per = r.scenes_written > 0 ? 1000.0 / r.scenes_written : 0;
   std::printf(
       "%s: %lld scenes written, %lld already there, %lld not generated (tote full), %lld cycles; "
-      "%.1f s, %.2f scenes/s; per scene: physics %.0f ms, render %.0f ms, noise %.0f ms, write "
-      "%.0f ms (summed over workers)\n",
+      "%.1f s, %.2f scenes/s; per scene: physics %.0f ms, render %.0f ms, shadow rays %.0f ms, "
+      "noise %.0f ms, write %.0f ms (summed over workers)\n",
       o.out_dir.c_str(), static_cast<long long>(r.scenes_written),
       static_cast<long long>(r.scenes_skipped), static_cast<long long>(r.scenes_missing),
       static_cast<long long>(r.cycles), r.wall_s, r.scenes_per_s(), r.physics_s * per,
-      r.render_s * per, r.noise_s * per, r.write_s * per);
+      r.render_s * per, r.shadow_s * per, r.noise_s * per, r.write_s * per);
 }
 
 void setup(CLI::App& root) {
@@ -100,9 +100,11 @@ void setup(CLI::App& root) {
   cmd->add_option("--seed", a->seed, "Master seed")->capture_default_str();
   cmd->add_option("--camera", a->camera, "camera_params.txt (default: pprnet's 506x474 camera)");
   cmd->add_option("--noise", a->noise,
-                  "Sensor model: default | none | key=value,... (sigma_a, sigma_b, "
-                  "grazing_start, grazing_power, edge_jump, edge_band, edge_dropout, "
-                  "shadow_side, quantize)")
+                  "Sensor model: default (fitted structured light) | none | key=value,... "
+                  "(model=structured-light|band; sigma_a, sigma_b, grazing_start, grazing_power, "
+                  "quantize; structured-light: baseline_x/y/z or baseline + baseline_angle, "
+                  "second_camera, second_x/y/z, window, support, window_tol, shadow_eps; band: "
+                  "edge_jump, edge_band, edge_dropout, shadow_side; see docs/rendering.md)")
       ->capture_default_str();
   cmd->add_option("--tote", a->tote, "Tote inner size LxWxH in metres (default 0.6x0.4x0.2)");
   cmd->add_flag("--no-tote-render", a->no_tote, "Do not render the tote (physics keeps it)");
