@@ -21,26 +21,26 @@ void run(const Args& a) {
   pprnet::data::parse_noise_spec(a.noise, opt.noise, opt.sensor);
   const pprnet::data::GenerateBenchResult r = pprnet::data::bench_generate(opt);
   if (a.json) {
-    const nlohmann::json j = {{"part", r.part},
-                              {"sensor", opt.noise ? pprnet::render::sensor_kind_name(opt.sensor.model)
-                                                   : "none"},
-                              {"width", r.width},
-                              {"height", r.height},
-                              {"instances", r.instances},
-                              {"threads", r.threads},
-                              {"scenes", r.scenes},
-                              {"wall_s", r.wall_s},
-                              {"scenes_per_s", r.scenes_per_s},
-                              {"physics_ms_per_scene", r.physics_ms_per_scene},
-                              {"render_ms_per_scene", r.render_ms_per_scene},
-                              {"noise_ms_per_scene", r.noise_ms_per_scene},
-                              {"shadow_ms_per_scene", r.shadow_ms_per_scene},
-                              {"write_ms", r.write_ms_per_scene},
-                              {"render_ms", r.render_ms},
-                              {"render_depth_only_ms", r.render_depth_only_ms},
-                              {"noise_ms", r.noise_ms},
-                              {"shadow_ms", r.shadow_ms},
-                              {"render_scene_instances", r.render_scene_instances}};
+    const nlohmann::json j = {
+        {"part", r.part},
+        {"sensor", opt.noise ? pprnet::render::sensor_kind_name(opt.sensor.model) : "none"},
+        {"width", r.width},
+        {"height", r.height},
+        {"instances", r.instances},
+        {"threads", r.threads},
+        {"scenes", r.scenes},
+        {"wall_s", r.wall_s},
+        {"scenes_per_s", r.scenes_per_s},
+        {"physics_ms_per_scene", r.physics_ms_per_scene},
+        {"render_ms_per_scene", r.render_ms_per_scene},
+        {"noise_ms_per_scene", r.noise_ms_per_scene},
+        {"shadow_ms_per_scene", r.shadow_ms_per_scene},
+        {"write_ms", r.write_ms_per_scene},
+        {"render_ms", r.render_ms},
+        {"render_depth_only_ms", r.render_depth_only_ms},
+        {"noise_ms", r.noise_ms},
+        {"shadow_ms", r.shadow_ms},
+        {"render_scene_instances", r.render_scene_instances}};
     std::printf("%s\n", j.dump().c_str());
     return;
   }

@@ -78,7 +78,9 @@ void setup(CLI::App& root) {
   cmd->add_option("--camera", a->camera, "camera_params.txt (default: pprnet's camera)");
   cmd->add_option("--out", a->out, "Output dataset folder")->required();
   cmd->add_option("--name", a->name, "Scene name (default: the gt file's stem)");
-  cmd->add_option("--noise", a->noise, "Sensor model: default (fitted structured light) | none | key=value,... (as generate)")
+  cmd->add_option(
+         "--noise", a->noise,
+         "Sensor model: default (fitted structured light) | none | key=value,... (as generate)")
       ->capture_default_str();
   cmd->add_option("--seed", a->seed, "Noise seed")->capture_default_str();
   cmd->add_option("--bin", a->bin, "Backdrop: none | floor (z = 0) | tote")->capture_default_str();

@@ -59,8 +59,8 @@ void run(const Args& a) {
   for (double c : r.alignment_correlation) std::printf(" %.4f", c);
   std::printf(")\n");
   std::printf("ideal render: missing %.1f%%\n", 100 * r.ideal_missing_fraction);
-  std::printf("band model (old default): missing %.1f%%, IoU %.3f\n",
-              100 * r.band.missing_fraction, r.band.iou);
+  std::printf("band model (old default): missing %.1f%%, IoU %.3f\n", 100 * r.band.missing_fraction,
+              r.band.iou);
   const auto& b = r.best;
   std::printf(
       "best of %zu: baseline (%.4f, %.4f, %.4f) m = %.3f m at %.1f deg, window %d, support %.2f, "
@@ -72,8 +72,8 @@ void run(const Args& a) {
     pprnet::io::write_file_atomic(a.out, data::sensor_fit_json(r).dump(2) + "\n");
     std::printf("wrote %s\n", a.out.c_str());
   }
-  if (!a.picture.empty()) std::printf("wrote %s (red: ours only, blue: theirs only, white: both)\n",
-                                      a.picture.c_str());
+  if (!a.picture.empty())
+    std::printf("wrote %s (red: ours only, blue: theirs only, white: both)\n", a.picture.c_str());
 }
 
 void setup(CLI::App& root) {

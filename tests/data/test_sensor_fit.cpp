@@ -27,7 +27,8 @@ ImageRGB8 picture(const DepthImage& d, int first_col, double z0, double z1) {
     for (int x = first_col; x < d.width; ++x) {
       const double z = d(x, y);
       if (!(z > 0)) continue;
-      const uint8_t g = static_cast<uint8_t>(std::clamp(20 + 200 * (z - z0) / (z1 - z0), 0.0, 230.0));
+      const uint8_t g =
+          static_cast<uint8_t>(std::clamp(20 + 200 * (z - z0) / (z1 - z0), 0.0, 230.0));
       for (int c = 0; c < 3; ++c) p(x - first_col, y, c) = g;
     }
   }
@@ -37,7 +38,8 @@ ImageRGB8 picture(const DepthImage& d, int first_col, double z0, double z1) {
 }  // namespace
 
 TEST(SensorFit, RecoversKnownParametersAndAlignment) {
-  const fs::path dir = fs::temp_directory_path() / ("pprnet_test_sensor_fit_" + std::to_string(::getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("pprnet_test_sensor_fit_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   const data::ObjectSpec part = data::ObjectSpec::part("hex_nut");
   const TriangleMesh mesh = data::resolve_object(part).part.mesh;
@@ -48,9 +50,9 @@ TEST(SensorFit, RecoversKnownParametersAndAlignment) {
   std::vector<io::GtInstance> gt;
   for (int i = 0; i < 25; ++i) {
     io::GtInstance g;
-    g.T_world_obj.R = (Eigen::AngleAxisd(a(rng), Vec3::UnitZ()) *
-                       Eigen::AngleAxisd(a(rng) / 3, Vec3::UnitX()))
-                          .toRotationMatrix();
+    g.T_world_obj.R =
+        (Eigen::AngleAxisd(a(rng), Vec3::UnitZ()) * Eigen::AngleAxisd(a(rng) / 3, Vec3::UnitX()))
+            .toRotationMatrix();
     g.T_world_obj.t = Vec3(u(rng), u(rng), h(rng));
     g.segmentation_id = i + 1;
     gt.push_back(g);

@@ -138,7 +138,8 @@ TEST(StructuredLight, MatchingWindowTearsThinStripsAndErodesEdges) {
         int kept = 0;
         for (int x = 20; x < 20 + k; ++x) kept += out(x, y) > 0;
         const bool expect_kept = k * w >= support * w * w - 1e-9;
-        EXPECT_EQ(kept > 0, expect_kept) << "window " << w << " support " << support << " strip " << k;
+        EXPECT_EQ(kept > 0, expect_kept)
+            << "window " << w << " support " << support << " strip " << k;
       }
       // A step at column 30: left half near, right half far.
       DepthImage step(cam.width, cam.height, 1, 1.0f);

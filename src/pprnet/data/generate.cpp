@@ -39,23 +39,24 @@ uint64_t splitmix64(uint64_t x) {
 }
 
 json sensor_json(const render::SensorModelOptions& s) {
-  return {{"sigma_a_m", s.sigma_a_m},
-          {"sigma_b_per_m", s.sigma_b_per_m},
-          {"grazing_start_deg", s.grazing_start_deg},
-          {"grazing_power", s.grazing_power},
-          {"edge_jump_m", s.edge_jump_m},
-          {"edge_band_px", s.edge_band_px},
-          {"edge_dropout_prob", s.edge_dropout_prob},
-          {"shadow_side", s.shadow_side},
-          {"quantize", s.quantize},
-          {"model", render::sensor_kind_name(s.model)},
-          {"baseline_m", {s.baseline_m.x(), s.baseline_m.y(), s.baseline_m.z()}},
-          {"use_second_camera", s.use_second_camera},
-          {"second_camera_m", {s.second_camera_m.x(), s.second_camera_m.y(), s.second_camera_m.z()}},
-          {"window_px", s.window_px},
-          {"window_support", s.window_support},
-          {"window_tol_m", s.window_tol_m},
-          {"shadow_epsilon_m", s.shadow_epsilon_m}};
+  return {
+      {"sigma_a_m", s.sigma_a_m},
+      {"sigma_b_per_m", s.sigma_b_per_m},
+      {"grazing_start_deg", s.grazing_start_deg},
+      {"grazing_power", s.grazing_power},
+      {"edge_jump_m", s.edge_jump_m},
+      {"edge_band_px", s.edge_band_px},
+      {"edge_dropout_prob", s.edge_dropout_prob},
+      {"shadow_side", s.shadow_side},
+      {"quantize", s.quantize},
+      {"model", render::sensor_kind_name(s.model)},
+      {"baseline_m", {s.baseline_m.x(), s.baseline_m.y(), s.baseline_m.z()}},
+      {"use_second_camera", s.use_second_camera},
+      {"second_camera_m", {s.second_camera_m.x(), s.second_camera_m.y(), s.second_camera_m.z()}},
+      {"window_px", s.window_px},
+      {"window_support", s.window_support},
+      {"window_tol_m", s.window_tol_m},
+      {"shadow_epsilon_m", s.shadow_epsilon_m}};
 }
 
 json pile_json(const sim::PileOptions& p) {
@@ -257,11 +258,11 @@ void parse_noise_spec(const std::string& text, bool& noise, render::SensorModelO
   // The model: given, or band when a band-only key is used (specs written
   // before the structured-light model), else structured light.
   static const std::set<std::string> band_keys{"edge_jump", "edge_band", "edge_dropout",
-                                                "shadow_side"};
+                                               "shadow_side"};
   static const std::set<std::string> sl_keys{
-      "baseline_x", "baseline_y", "baseline_z", "baseline", "baseline_angle", "second_camera",
-      "second_x",   "second_y",   "second_z",   "window",   "support",        "window_tol",
-      "shadow_eps"};
+      "baseline_x",    "baseline_y", "baseline_z", "baseline", "baseline_angle",
+      "second_camera", "second_x",   "second_y",   "second_z", "window",
+      "support",       "window_tol", "shadow_eps"};
   bool model_given = false, band = false;
   for (const auto& [key, value] : items) {
     if (key != "model") continue;
@@ -589,7 +590,8 @@ GenerateReport generate_dataset(const GenerateOptions& opt) {
             for (const auto& o : s.objects)
               inst.push_back({o.part_index, o.T_world_obj, o.instance_id});
             ro.sensor.seed = noise_seed(opt.seed, c, s.k);
-            async_writer.push(render_scene(renderer, handles, inst, cam, ro, name, &rend, &noise, &shadow));
+            async_writer.push(
+                render_scene(renderer, handles, inst, cam, ro, name, &rend, &noise, &shadow));
             ++written;
           }
           std::lock_guard<std::mutex> lock(mu);

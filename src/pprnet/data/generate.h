@@ -118,7 +118,7 @@ struct GenerateReport {
   int64_t instances_removed = 0;  ///< fell out of the tote (not in any scene)
   double physics_s = 0, render_s = 0, noise_s = 0, write_s = 0;
   double shadow_s = 0;  ///< the sensor's shadow rays (Renderer::lit_mask), beside noise_s
-  double wall_s = 0;                  ///< whole run
+  double wall_s = 0;    ///< whole run
   std::vector<std::string> warnings;  ///< one line each (also logged)
   double scenes_per_s() const { return wall_s > 0 ? scenes_written / wall_s : 0; }
 };

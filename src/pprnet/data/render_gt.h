@@ -39,7 +39,7 @@ struct RenderGtOptions {
   std::vector<ObjectSpec> objects;  ///< class id (gt "class", default 0) -> object
   Camera camera = default_camera();
   std::string out_dir;
-  std::string scene_name;             ///< empty: the gt file's stem
+  std::string scene_name;  ///< empty: the gt file's stem
   /// Noise model; its seed is used as given. Default: the fitted structured-light model.
   render::SensorModelOptions sensor = render::structured_light_sensor();
   bool noise = true;

@@ -82,7 +82,8 @@ SensorFitResult fit_sensor_model(const SensorFitOptions& opt) {
   render::Renderer renderer;
   std::vector<int> handles;
   for (size_t i = 0; i < opt.objects.size(); ++i)
-    handles.push_back(renderer.add_mesh(resolve_object(opt.objects[i], static_cast<int>(i)).part.mesh));
+    handles.push_back(
+        renderer.add_mesh(resolve_object(opt.objects[i], static_cast<int>(i)).part.mesh));
   if (opt.backdrop == Backdrop::kFloor) renderer.set_bin(render::make_quad(2.0, 2.0));
   if (opt.backdrop == Backdrop::kTote) renderer.set_bin(sim::tote_mesh(sim::ToteOptions{}));
   for (size_t i = 0; i < gt.size(); ++i) {
@@ -111,7 +112,8 @@ SensorFitResult fit_sensor_model(const SensorFitOptions& opt) {
     }
   }
   for (int x = 0; x < cam.width; ++x)
-    if (x < res.column_offset || x >= res.column_offset + ref.width) res.missing_columns.push_back(x);
+    if (x < res.column_offset || x >= res.column_offset + ref.width)
+      res.missing_columns.push_back(x);
 
   const int w = ref.width, h = ref.height, off = res.column_offset;
   const double npix = static_cast<double>(w) * h;
@@ -169,9 +171,9 @@ SensorFitResult fit_sensor_model(const SensorFitOptions& opt) {
     SensorFitCandidate c = evaluate(so, nullptr);
     res.candidates.push_back(c);
     if (c.score > res.best.score) res.best = c;
-    progress.tick(1, fmt::format("best IoU {:.3f}, missing {:.1f}% (reference {:.1f}%)",
-                                 res.best.iou, 100 * res.best.missing_fraction,
-                                 100 * res.reference_missing_fraction));
+    progress.tick(
+        1, fmt::format("best IoU {:.3f}, missing {:.1f}% (reference {:.1f}%)", res.best.iou,
+                       100 * res.best.missing_fraction, 100 * res.reference_missing_fraction));
   };
   for (int round = 0; round < opt.rounds; ++round) {
     cur = res.best.sensor;
@@ -229,12 +231,14 @@ json sensor_fit_json(const SensorFitResult& r) {
   };
   json cands = json::array();
   for (const auto& c : r.candidates) cands.push_back(cand(c));
-  return {{"reference", {{"width", r.reference_width},
-                         {"height", r.reference_height},
-                         {"missing_fraction", r.reference_missing_fraction}}},
-          {"alignment", {{"column_offset", r.column_offset},
-                         {"correlation", r.alignment_correlation},
-                         {"missing_columns", r.missing_columns}}},
+  return {{"reference",
+           {{"width", r.reference_width},
+            {"height", r.reference_height},
+            {"missing_fraction", r.reference_missing_fraction}}},
+          {"alignment",
+           {{"column_offset", r.column_offset},
+            {"correlation", r.alignment_correlation},
+            {"missing_columns", r.missing_columns}}},
           {"ideal_missing_fraction", r.ideal_missing_fraction},
           {"band", cand(r.band)},
           {"best", cand(r.best)},

@@ -67,7 +67,7 @@ struct SensorFitCandidate {
 
 struct SensorFitResult {
   int reference_width = 0, reference_height = 0;
-  int column_offset = 0;   ///< reference column c = our column c + column_offset
+  int column_offset = 0;                      ///< reference column c = our column c + column_offset
   std::vector<double> alignment_correlation;  ///< per offset 0…W − w (Pearson)
   std::vector<int> missing_columns;           ///< our columns absent from the reference
   double reference_missing_fraction = 0;

@@ -552,21 +552,19 @@ RenderResult Renderer::render(const Camera& cam, const RenderOptions& opts) cons
 }
 
 Image<uint8_t> Renderer::lit_mask(const Camera& cam, const DepthImage& depth,
-                                  const Image<float>& normals,
-                                  const std::vector<Vec3>& emitters, double eps,
-                                  int num_threads) const {
+                                  const Image<float>& normals, const std::vector<Vec3>& emitters,
+                                  double eps, int num_threads) const {
   cam.validate("Renderer::lit_mask camera");
   const int W = cam.width, H = cam.height;
   PPRNET_CHECK(depth.width == W && depth.height == H && depth.channels == 1,
                "Renderer::lit_mask: depth image {}x{}x{} does not match the camera's {}x{}",
                depth.width, depth.height, depth.channels, W, H);
   const bool have_normals = !normals.empty();
-  PPRNET_CHECK(!have_normals || (normals.width == W && normals.height == H &&
-                                 normals.channels == 3),
-               "Renderer::lit_mask: normal image {}x{}x{} does not match the camera's {}x{}x3",
-               normals.width, normals.height, normals.channels, W, H);
-  PPRNET_CHECK(eps >= 0 && std::isfinite(eps), "Renderer::lit_mask: epsilon_m {} must be ≥ 0",
-               eps);
+  PPRNET_CHECK(
+      !have_normals || (normals.width == W && normals.height == H && normals.channels == 3),
+      "Renderer::lit_mask: normal image {}x{}x{} does not match the camera's {}x{}x3",
+      normals.width, normals.height, normals.channels, W, H);
+  PPRNET_CHECK(eps >= 0 && std::isfinite(eps), "Renderer::lit_mask: epsilon_m {} must be ≥ 0", eps);
   for (const Vec3& e : emitters)
     PPRNET_CHECK(e.allFinite(), "Renderer::lit_mask: an emitter position is not finite");
   impl_->commit();

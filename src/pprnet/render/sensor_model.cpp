@@ -53,8 +53,7 @@ void validate_sensor_options(const SensorModelOptions& o) {
                o.sigma_b_per_m);
   PPRNET_CHECK(o.grazing_start_deg >= 0 && o.grazing_start_deg < 90,
                "sensor model: grazing_start_deg {} outside [0, 90)", o.grazing_start_deg);
-  PPRNET_CHECK(o.grazing_power >= 0, "sensor model: grazing_power {} must be ≥ 0",
-               o.grazing_power);
+  PPRNET_CHECK(o.grazing_power >= 0, "sensor model: grazing_power {} must be ≥ 0", o.grazing_power);
   PPRNET_CHECK(o.edge_band_px >= 0 && o.edge_dropout_prob >= 0 && o.edge_dropout_prob <= 1,
                "sensor model: edge_band_px {} / edge_dropout_prob {} out of range", o.edge_band_px,
                o.edge_dropout_prob);
@@ -83,9 +82,9 @@ namespace {
 inline bool grazing_drop(double c, double cos_start, const SensorModelOptions& o, uint64_t pix) {
   if (c >= cos_start) return false;
   const double theta = std::acos(std::min(c, 1.0)) * 180.0 / M_PI;
-  const double p = std::pow(
-      std::clamp((theta - o.grazing_start_deg) / (90.0 - o.grazing_start_deg), 0.0, 1.0),
-      o.grazing_power);
+  const double p =
+      std::pow(std::clamp((theta - o.grazing_start_deg) / (90.0 - o.grazing_start_deg), 0.0, 1.0),
+               o.grazing_power);
   return uniform01(o.seed, pix, kGrazing) < p;
 }
 
@@ -185,10 +184,10 @@ DepthImage apply_sensor_model(const DepthImage& ideal, const Image<float>& norma
                normals.width, normals.height, normals.channels, cam.width, cam.height);
   validate_sensor_options(o);
   if (o.model == SensorKind::kStructuredLight) {
-    PPRNET_CHECK(lit.empty() || (lit.width == cam.width && lit.height == cam.height &&
-                                 lit.channels == 1),
-                 "apply_sensor_model: lit mask {}x{}x{} does not match the camera's {}x{}",
-                 lit.width, lit.height, lit.channels, cam.width, cam.height);
+    PPRNET_CHECK(
+        lit.empty() || (lit.width == cam.width && lit.height == cam.height && lit.channels == 1),
+        "apply_sensor_model: lit mask {}x{}x{} does not match the camera's {}x{}", lit.width,
+        lit.height, lit.channels, cam.width, cam.height);
     return apply_structured_light(ideal, normals, cam, o, lit);
   }
   const int W = cam.width, H = cam.height;

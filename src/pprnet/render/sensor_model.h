@@ -75,7 +75,7 @@ struct SensorModelOptions {
   /// Also require visibility from a second camera at second_camera_m (stereo).
   bool use_second_camera = false;
   Vec3 second_camera_m = Vec3(-0.1, 0.0, 0.0);  ///< camera frame, metres
-  int window_px = 5;            ///< matching window side (odd; 1: no window step)
+  int window_px = 5;                            ///< matching window side (odd; 1: no window step)
   double window_support = 0.5;  ///< fraction of the window that must support the centre, [0, 1]
   double window_tol_m = 0.004;  ///< support: valid and |z − z_centre| ≤ this, metres
   /// Shadow rays start this far from the surface point (along the normal
