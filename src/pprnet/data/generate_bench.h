@@ -5,6 +5,7 @@
 #pragma once
 
 #include "pprnet/io/camera_io.h"
+#include "pprnet/render/sensor_model.h"
 
 #include <cstdint>
 #include <string>
@@ -19,6 +20,9 @@ struct GenerateBenchOptions {
   int threads = 0;                   ///< generation workers (0: all cores)
   Camera camera = default_camera();  ///< 506×474
   uint64_t seed = 1;
+  /// The noisy depth's sensor model (generation's default: structured light).
+  render::SensorModelOptions sensor = render::structured_light_sensor();
+  bool noise = true;
   std::string work_dir;  ///< where the dataset is written (empty: a temporary folder, removed)
   /// Bulk piles (GenerateOptions::pile_mode = kBulk: tote sized to the part,
   /// camera re-placed above it) of `bulk_instances` parts: `bulk_scenes`
@@ -36,11 +40,13 @@ struct GenerateBenchResult {
   /// Per scene, summed over workers (wall-clock of each stage).
   double physics_ms_per_scene = 0, render_ms_per_scene = 0, noise_ms_per_scene = 0,
          write_ms_per_scene = 0;
+  double shadow_ms_per_scene = 0;  ///< structured-light shadow rays (Renderer::lit_mask)
   /// One render of the last scene (K instances): depth + segmentation +
   /// per-instance visibility (occlusion rates), all cores; median of repeats.
   double render_ms = 0;
   double render_depth_only_ms = 0;  ///< the same without occlusion rates
-  double noise_ms = 0;              ///< the sensor model on that image, median
+  double noise_ms = 0;              ///< the sensor model on that image (lit mask given), median
+  double shadow_ms = 0;             ///< its shadow rays (Renderer::lit_mask), median
   int render_scene_instances = 0;   ///< instances in that scene (after settling)
   /// The bulk run (zeros when bulk_scenes = 0): same fields as above.
   int bulk_instances = 0;

@@ -39,8 +39,9 @@ struct RenderGtOptions {
   std::vector<ObjectSpec> objects;  ///< class id (gt "class", default 0) -> object
   Camera camera = default_camera();
   std::string out_dir;
-  std::string scene_name;             ///< empty: the gt file's stem
-  render::SensorModelOptions sensor;  ///< noise model; its seed is used as given
+  std::string scene_name;  ///< empty: the gt file's stem
+  /// Noise model; its seed is used as given. Default: the fitted structured-light model.
+  render::SensorModelOptions sensor = render::structured_light_sensor();
   bool noise = true;
   Backdrop backdrop = Backdrop::kNone;
   sim::ToteOptions tote;  ///< for Backdrop::kTote
