@@ -79,6 +79,7 @@ PileOptions bulk_pile_options(const std::vector<Part>& parts, const std::vector<
   base.drop_height_min = 0.0;
   base.drop_height_max = d / 2;
   base.freeze_distant = true;
+  base.freeze_buried_depth = d / 2;  // only the heap's top layer near the drop can move
   return base;
 }
 

@@ -223,6 +223,8 @@ void check_options(const PileOptions& o, size_t num_parts) {
   PPRNET_CHECK(o.max_steps_per_drop >= 1, "pile: max_steps_per_drop = {} must be ≥ 1",
                o.max_steps_per_drop);
   PPRNET_CHECK(o.rest_steps >= 1, "pile: rest_steps = {} must be ≥ 1", o.rest_steps);
+  PPRNET_CHECK(o.freeze_buried_depth >= 0 && std::isfinite(o.freeze_buried_depth),
+               "pile: freeze_buried_depth = {} m must be ≥ 0", o.freeze_buried_depth);
   PPRNET_CHECK(o.lin_vel_threshold > 0 && o.ang_vel_threshold > 0,
                "pile: lin_vel_threshold ({}) and ang_vel_threshold ({}) must be positive",
                o.lin_vel_threshold, o.ang_vel_threshold);
@@ -551,12 +553,24 @@ bool PileSimulator::Impl::drop_next() {
   // wakes the islands they join), so a fall costs one body's stepping.
   // With freeze_distant, instances away from every drop position become
   // static for this batch, so that settling costs the neighbourhood only.
+  std::vector<char> near_drop(before, 0);
+  std::vector<double> top_z(before, 0.0);
+  double local_top = -1e9;
   for (size_t i = 0; i < before; ++i) {
     bool near = !opt.freeze_distant;
     const Vec2 xy = pose_of(bodies[i]).t.head<2>();
     const double rb = shapes[bodies[i].part_index].radius;
     for (const auto& [c, r] : drop_xy) near = near || (xy - c).norm() < r + rb + opt.wake_distance;
-    set_frozen(bodies[i], !near);
+    btVector3 lo, hi;
+    bodies[i].rb->getAabb(lo, hi);
+    top_z[i] = hi.z();
+    near_drop[i] = near;
+    if (near) local_top = std::max(local_top, top_z[i]);
+  }
+  for (size_t i = 0; i < before; ++i) {
+    const bool buried = opt.freeze_distant && opt.freeze_buried_depth > 0 &&
+                        top_z[i] < local_top - opt.freeze_buried_depth;
+    set_frozen(bodies[i], !near_drop[i] || buried);
   }
 
   // Settle.

@@ -133,6 +133,12 @@ struct PileOptions {
   /// growing with the pile).
   bool freeze_distant = true;
   double wake_distance = 0.03;    ///< metres
+  /// With freeze_distant: instances near a drop position whose top (AABB)
+  /// lies more than this below the highest top among those near instances
+  /// are static too — buried under the heap's surface, a drop cannot move
+  /// them, but in a bulk heap every instance is "near" and waking them all
+  /// made settling cost grow with the heap (metres; 0 = off).
+  double freeze_buried_depth = 0.0;
   double margin = 0.0005;         ///< metres: Bullet collision margin
   double overflow_margin = 0.05;  ///< metres above the rim still counted as in the tote
   /// Stop the cycle early (drop_next returns false, PileState::full = true)
