@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# The main job on a bundled default: a small bin of a bundled part is
-# generated (physics pile + depth rendering), drawn, the parts are detected
-# and the detections are evaluated with the Siléane protocol.
+# The main job on a bundled default: a bin of a bundled part is generated
+# (one drop cycle of a bulk heap, structured-light depth, the empty bin's
+# capture), drawn, the parts are detected with the bin removed as a user
+# would (the empty-bin capture, no ground truth) and the detections are
+# evaluated with the Siléane protocol.
 #
 #   scripts/demo.sh [OUT_DIR]            default OUT_DIR: demo-out
 #   PPRNET_DEMO_PART=washer scripts/demo.sh
@@ -14,13 +16,13 @@ cd "$(dirname "$0")/.."
 BIN=${PPRNET_BIN:-build/pprnet}
 OUT=${1:-demo-out}
 PART=${PPRNET_DEMO_PART:-l_bracket}
-SCENES=${PPRNET_DEMO_SCENES:-12}
+SCENES=${PPRNET_DEMO_SCENES:-20}
 [ -x "$BIN" ] || { echo "demo: $BIN not found; run scripts/setup.sh first" >&2; exit 1; }
 
 mkdir -p "$OUT"
 echo "demo: generating $SCENES scenes of '$PART' into $OUT/scenes"
-"$BIN" generate --part "$PART" --out "$OUT/scenes" --scenes "$SCENES" \
-  --max-instances 12 --seed 2026 --threads 1 --force
+"$BIN" generate --part "$PART" --pile bulk --out "$OUT/scenes" --scenes "$SCENES" \
+  --max-instances "$SCENES" --seed 2026 --threads 1 --force
 first=$(ls "$OUT/scenes/gt" | head -1)
 first=${first%.json}
 last=$(ls "$OUT/scenes/gt" | tail -1)

@@ -334,6 +334,33 @@ TEST_F(InferTest, DatasetPredictionWritesOneFilePerScene) {
   EXPECT_NO_THROW(eval::evaluate(scenes, ds.poseutils(0)));
 }
 
+// A crop a user has, without the ground truth: a box that holds no point
+// gives zero detections (counted and warned), never an error or a fall-back.
+TEST_F(InferTest, DatasetPredictionWithAnEmptyCropGivesNoDetections) {
+  const Predictor p(model_);
+  DatasetPredictOptions o;
+  o.dataset_dir = data_;
+  o.out_dir = (root_ / "batch_empty").string();
+  o.predict = permissive();
+  o.progress = false;
+  o.crop.kind = cloud::CropKind::BinBox;
+  o.crop.box_world = Eigen::AlignedBox3d(Vec3(10, 10, 10), Vec3(11, 11, 11));
+  const auto rep = predict_dataset(p, o);
+  EXPECT_EQ(rep.empty_clouds, rep.scenes);
+  EXPECT_EQ(rep.detections, 0);
+  // The default crop is the dataset's empty-bin capture; without one: an error.
+  DatasetPredictOptions e = o;
+  e.crop = data::CropSpec{};
+  e.out_dir = (root_ / "batch_empty_bin").string();
+  const auto rep2 = predict_dataset(p, e);
+  EXPECT_EQ(rep2.empty_clouds, 0);
+  const fs::path copy = root_ / "no_empty_bin";
+  fs::copy(data_, copy, fs::copy_options::recursive);
+  fs::remove_all(copy / "empty");
+  e.dataset_dir = copy.string();
+  EXPECT_THROW(predict_dataset(p, e), Error);
+}
+
 TEST_F(InferTest, MissingOrTruncatedModelFilesAreErrors) {
   const std::string missing = (root_ / "nope.ckpt").string();
   try {

@@ -53,6 +53,46 @@ TEST(BulkPile, OptionsHeapRatherThanScatter) {
   EXPECT_LE(p.drop_height_max, part_size(nut[0]).diameter);
 }
 
+// freeze_buried_depth: of the instances near a drop, only those within the
+// depth of the highest top may move. With a depth of ~0 at most one earlier
+// instance (the top-most near one) can change pose per drop; with a huge
+// depth the rule changes nothing (same poses as without it).
+TEST(BulkPile, BuriedInstancesStayPutDuringADrop) {
+  const std::vector<Part> nut{make_part("hex_nut")};
+  PileOptions o = bulk_pile_options(nut, {}, 12);
+  o.seed = 3;
+  o.max_steps_per_drop = 480;
+  o.freeze_buried_depth = 1e-9;
+  PileSimulator tight(nut, o);
+  std::vector<PileObject> before;
+  int drops = 0;
+  while (tight.drop_next()) {
+    const auto& now = tight.last_state().objects;
+    int moved = 0;
+    for (const auto& b : before)
+      for (const auto& a : now)
+        if (a.instance_id == b.instance_id &&
+            (a.T_world_obj.t != b.T_world_obj.t || a.T_world_obj.R != b.T_world_obj.R))
+          ++moved;
+    EXPECT_LE(moved, 1) << "drop " << tight.last_state().k;
+    before = now;
+    ++drops;
+  }
+  EXPECT_EQ(drops, 12);
+
+  auto run = [&](double depth) {
+    PileOptions p = o;
+    p.freeze_buried_depth = depth;
+    return simulate_cycle(nut, p).back().objects;
+  };
+  const auto off = run(0.0), huge = run(1e3);
+  ASSERT_EQ(off.size(), huge.size());
+  for (size_t i = 0; i < off.size(); ++i) EXPECT_EQ(off[i].T_world_obj.t, huge[i].T_world_obj.t);
+  PileOptions bad = o;
+  bad.freeze_buried_depth = -1;
+  EXPECT_THROW(PileSimulator(nut, bad), Error);
+}
+
 TEST(FrameTote, CameraSeesTheWholeToteInterior) {
   const std::vector<Part> parts{make_part("brick")};
   for (int n : {5, 40, 200}) {

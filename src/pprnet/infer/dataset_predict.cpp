@@ -1,6 +1,7 @@
 #include "pprnet/infer/dataset_predict.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/core/log.h"
 #include "pprnet/core/progress.h"
 #include "pprnet/data/dataset.h"
 #include "pprnet/data/scene_crop.h"
@@ -46,6 +47,7 @@ DatasetPredictReport predict_dataset(const Predictor& predictor, const DatasetPr
                         draw_overlay(r, predictor.classes(), &depth));
     ++rep.scenes;
     rep.detections += static_cast<int64_t>(r.detections.size());
+    if (r.cloud_points == 0) ++rep.empty_clouds;
     auto& m = rep.mean;
     m.preprocess_ms += r.timings.preprocess_ms;
     m.network_ms += r.timings.network_ms;
@@ -57,6 +59,9 @@ DatasetPredictReport predict_dataset(const Predictor& predictor, const DatasetPr
     progress.tick(1, fmt::format("{} detections", r.detections.size()));
   }
   progress.finish(fmt::format("{} detections", rep.detections));
+  if (rep.empty_clouds > 0)
+    log::warn("{}: the crop ({}) left no point in {} of {} scenes: no detection there",
+              o.dataset_dir, cloud::to_string(o.crop.kind), rep.empty_clouds, rep.scenes);
   if (rep.scenes > 0) {
     auto& m = rep.mean;
     const double k = 1.0 / static_cast<double>(rep.scenes);

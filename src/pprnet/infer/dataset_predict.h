@@ -35,6 +35,7 @@ struct DatasetPredictOptions {
 struct DatasetPredictReport {
   int64_t scenes = 0;
   int64_t detections = 0;
+  int64_t empty_clouds = 0;  ///< scenes whose crop left no point (warned)
   PredictTimings mean;  ///< mean per-scene timings
   double wall_s = 0;
 };

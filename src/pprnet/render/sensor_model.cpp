@@ -226,19 +226,8 @@ DepthImage apply_sensor_model(const DepthImage& ideal, const Image<float>& norma
         }
         if (shadow && uniform01(o.seed, pix, kEdge) < o.edge_dropout_prob) continue;
       }
-      // 3. noise (Box–Muller)
-      double zn = z;
-      const double sigma = depth_noise_sigma(z, o);
-      if (sigma > 0) {
-        const double u1 = uniform01(o.seed, pix, kNoise1), u2 = uniform01(o.seed, pix, kNoise2);
-        zn += sigma * std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * M_PI * u2);
-      }
-      // 4. quantisation
-      if (o.quantize) {
-        zn = io::decode_depth(io::encode_depth(zn, cam.clip_start, cam.clip_end), cam.clip_start,
-                              cam.clip_end);
-      }
-      out.data[pix] = static_cast<float>(zn > 0 ? zn : 0.0);
+      // 3.–4. noise (Box–Muller) and quantisation
+      out.data[pix] = static_cast<float>(noisy_value(z, pix, cam, o));
     }
   }
   return out;
