@@ -17,12 +17,20 @@ BIN=${PPRNET_BIN:-build/pprnet}
 OUT=${1:-demo-out}
 PART=${PPRNET_DEMO_PART:-l_bracket}
 SCENES=${PPRNET_DEMO_SCENES:-20}
+# The tote is sized for the pile size the part's model was trained on
+# (its card), so the camera sees the bin as in training; the demo shows the
+# first SCENES states of such a cycle.
+case "$PART" in
+  washer) PILE=40 ;;
+  l_bracket) PILE=60 ;;
+  *) PILE=$SCENES ;;
+esac
 [ -x "$BIN" ] || { echo "demo: $BIN not found; run scripts/setup.sh first" >&2; exit 1; }
 
 mkdir -p "$OUT"
 echo "demo: generating $SCENES scenes of '$PART' into $OUT/scenes"
 "$BIN" generate --part "$PART" --pile bulk --out "$OUT/scenes" --scenes "$SCENES" \
-  --max-instances "$SCENES" --seed 2026 --threads 1 --force
+  --max-instances "$PILE" --seed 2026 --threads 1 --force
 first=$(ls "$OUT/scenes/gt" | head -1)
 first=${first%.json}
 last=$(ls "$OUT/scenes/gt" | tail -1)
