@@ -1,6 +1,7 @@
 // pprnet generate — synthetic bin-picking datasets in Siléane's layout
 // (pprnet/data/generate.h, docs/datasets.md).
 #include "command.h"
+#include "object_cli.h"
 #include "pprnet/core/error.h"
 #include "pprnet/data/generate.h"
 #include "pprnet/io/camera_io.h"
@@ -39,13 +40,8 @@ void run(const Args& a) {
   PPRNET_CHECK(a.scenes > 0, "generate: --scenes N (N ≥ 1) is required");
   namespace data = pprnet::data;
   data::GenerateOptions o;
-  for (const auto& p : a.parts) o.objects.push_back(data::ObjectSpec::part(p));
-  for (const auto& f : a.objects) o.objects.push_back(data::ObjectSpec::object_file(f));
-  if (!a.mesh.empty()) {
-    data::ObjectSpec m = data::ObjectSpec::mesh(a.mesh, a.units, a.symmetry);
-    m.poseutils_file = a.poseutils;
-    o.objects.push_back(m);
-  }
+  pprnet::cli::append_object_specs(a.parts, a.objects, a.mesh, a.units, a.symmetry, a.poseutils,
+                                   o.objects);
   if (!a.mix.empty())
     for (auto& s : data::parse_mix(a.mix)) o.objects.push_back(s);
   PPRNET_CHECK(!o.objects.empty(),

@@ -2,6 +2,7 @@
 // dataset folder: ideal + noisy depth, segmentation, gt with occlusion rates
 // (pprnet/data/render_gt.h).
 #include "command.h"
+#include "object_cli.h"
 #include "pprnet/core/error.h"
 #include "pprnet/data/generate.h"
 #include "pprnet/data/render_gt.h"
@@ -28,13 +29,8 @@ void run(const Args& a) {
   PPRNET_CHECK(!a.gt.empty(), "render: --gt FILE.json is required");
   PPRNET_CHECK(a.name.empty() || a.gt.size() == 1, "render: --name needs a single --gt file");
   data::RenderGtOptions o;
-  for (const auto& p : a.parts) o.objects.push_back(data::ObjectSpec::part(p));
-  for (const auto& f : a.objects) o.objects.push_back(data::ObjectSpec::object_file(f));
-  if (!a.mesh.empty()) {
-    data::ObjectSpec m = data::ObjectSpec::mesh(a.mesh, a.units, a.symmetry);
-    m.poseutils_file = a.poseutils;
-    o.objects.push_back(m);
-  }
+  pprnet::cli::append_object_specs(a.parts, a.objects, a.mesh, a.units, a.symmetry, a.poseutils,
+                                   o.objects);
   o.camera = a.camera.empty() ? pprnet::default_camera() : pprnet::io::read_camera_params(a.camera);
   o.out_dir = a.out;
   o.scene_name = a.name;

@@ -1,6 +1,7 @@
 // pprnet sensor fit — fit the structured-light sensor model to a published
 // noisy depth picture of a scene with known poses (pprnet/data/sensor_fit.h).
 #include "command.h"
+#include "object_cli.h"
 #include "pprnet/core/error.h"
 #include "pprnet/data/sensor_fit.h"
 #include "pprnet/io/camera_io.h"
@@ -27,12 +28,8 @@ void run(const Args& a) {
   namespace data = pprnet::data;
   data::SensorFitOptions o;
   o.gt_file = a.gt;
-  for (const auto& f : a.objects) o.objects.push_back(data::ObjectSpec::object_file(f));
-  if (!a.mesh.empty()) {
-    data::ObjectSpec m = data::ObjectSpec::mesh(a.mesh, a.units, a.symmetry);
-    m.poseutils_file = a.poseutils;
-    o.objects.push_back(m);
-  }
+  pprnet::cli::append_object_specs({}, a.objects, a.mesh, a.units, a.symmetry, a.poseutils,
+                                   o.objects);
   o.camera = a.camera.empty() ? pprnet::default_camera() : pprnet::io::read_camera_params(a.camera);
   o.backdrop = data::parse_backdrop(a.bin);
   o.reference_png = a.reference;

@@ -75,6 +75,10 @@ SampleSet::SampleSet(const std::string& dataset_dir, const std::string& cache_ro
     std::mutex mu;
     std::string first_error;
     auto work = [&] {
+      // Scenes of one drop cycle share its empty-bin capture: each worker
+      // keeps the reference of the capture it read last.
+      std::string reference_path;
+      cloud::EmptyBin reference;
       for (;;) {
         const size_t i = next.fetch_add(1);
         if (i >= todo.size()) return;
@@ -84,16 +88,19 @@ SampleSet::SampleSet(const std::string& dataset_dir, const std::string& cache_ro
           const Image16 seg = ds.read_segmentation(name);
           const auto gt = ds.read_ground_truth(name);
           cloud::CropOptions crop;
-          cloud::EmptyBin reference;
           if (opts.crop == cloud::CropKind::OracleSegmentation) {
             crop.mode = cloud::CropOptions::Mode::Segmentation;
           } else if (opts.crop == cloud::CropKind::EmptyBin &&
                      !scene_is_uncropped(name, opts.seed, opts.uncropped_fraction)) {
-            const auto empty = ds.read_empty_depth(name, opts.use_ideal_depth);
-            PPRNET_CHECK(empty.has_value(),
+            const std::string path = ds.empty_depth_path(name, opts.use_ideal_depth);
+            PPRNET_CHECK(!path.empty(),
                          "no empty-bin image for this scene (DIR/empty/); generate the data "
                          "with this version, or train with --crop none or oracle-segmentation");
-            reference = cloud::make_empty_bin({&*empty}, opts.reference_median_radius);
+            if (path != reference_path) {
+              const auto empty = ds.read_empty_depth(name, opts.use_ideal_depth);
+              reference = cloud::make_empty_bin({&*empty}, opts.reference_median_radius);
+              reference_path = path;
+            }
             crop = cloud::empty_bin_crop(reference, opts.reference_margin, opts.reference_sigmas);
           }
           cloud::PointCloud pc = cloud::depth_to_cloud(depth, ds.camera(), crop, &seg);
