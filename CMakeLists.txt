@@ -52,6 +52,7 @@ if(PPRNET_WITH_TORCH)
   pprnet_module(train  DEPS pprnet_model pprnet_data pprnet_torch)
   pprnet_module(infer  DEPS pprnet_model pprnet_data pprnet_eval pprnet_cluster pprnet_registration pprnet_grasp pprnet_baseline pprnet_torch)
   pprnet_module(serve  DEPS pprnet_infer pprnet_httplib)
+  pprnet_module(benchmark DEPS pprnet_infer pprnet_baseline pprnet_eval pprnet_data pprnet_render)
 endif()
 
 # ---------------------------------------------------------------------------

@@ -26,8 +26,13 @@
 #   STAGE=all | data | train | eval | baseline | latency  (all = data, train, eval)
 #   MODEL=models/PART/model.ckpt        (the model the eval stage evaluates)
 #   PPRNET_BIN=build/pprnet
-# For your own part, generate with --mesh/--units/--symmetry instead of
-# --part (docs/training.md); the train and eval steps are the same.
+#   OBJECT_FLAGS="--part PART"   what generate is given as the object (and camera);
+#     for your own mesh, e.g. OBJECT_FLAGS="--mesh part.stl --units mm --symmetry
+#     cyclic:6:z" with PART any name for the model's folder (docs/training.md);
+#     the Siléane bunny: scripts/train_sileane_bunny.sh.
+#   PRESET=fast                  the network preset (fast | paper)
+#   TEST_SCENES=0                no generated test set (e.g. when the test set is another's)
+#   GEN_THREADS=0                generate's worker threads (0: all cores)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PART=${1:?usage: scripts/train_model.sh PART [WORK_DIR]}
@@ -51,6 +56,9 @@ INIT_FROM=${INIT_FROM:-}
 CROP=${CROP:-empty-bin}
 UNCROPPED=${UNCROPPED:-0.25}
 STAGE=${STAGE:-all}
+OBJECT_FLAGS=${OBJECT_FLAGS:---part $PART}
+PRESET=${PRESET:-fast}
+GEN_THREADS=${GEN_THREADS:-0}
 MODEL_DIR=models/$PART
 MODEL=${MODEL:-$MODEL_DIR/model.ckpt}
 [ -x "$BIN" ] || { echo "train_model: $BIN not found; run scripts/setup.sh first" >&2; exit 1; }
@@ -62,20 +70,23 @@ gen() {  # NAME SCENES SEED
     echo "train_model: $dir already holds $2 scenes (seed $3)"
     return
   fi
-  "$BIN" generate --part "$PART" --pile "$PILE" --out "$dir" --scenes "$2" --seed "$3" \
-    --max-instances "$MAX_INSTANCES" --prefix "$1" --append
+  # shellcheck disable=SC2086  # OBJECT_FLAGS is a list of arguments
+  "$BIN" generate $OBJECT_FLAGS --pile "$PILE" --out "$dir" --scenes "$2" --seed "$3" \
+    --max-instances "$MAX_INSTANCES" --prefix "$1" --threads "$GEN_THREADS" --append
   touch "$dir/.complete-$2-$3"
 }
 
 if [ "$STAGE" = all ] || [ "$STAGE" = data ]; then
   gen train "$TRAIN_SCENES" "$TRAIN_SEED"
   gen val "$VAL_SCENES" "$VAL_SEED"
-  gen test "$TEST_SCENES" "$TEST_SEED"
-  for s in train test; do
+  sets=(train)
+  if [ "$TEST_SCENES" -gt 0 ]; then gen test "$TEST_SCENES" "$TEST_SEED"; sets+=(test); fi
+  for s in "${sets[@]}"; do
     "$BIN" dataset stats "$WORK/$s" --json > "$WORK/stats-$s.json"
   done
-  { printf '{"train": '; cat "$WORK/stats-train.json"; printf ', "test": '
-    cat "$WORK/stats-test.json"; printf '}\n'; } > "$MODEL_DIR/data-stats.json"
+  { printf '{"train": '; cat "$WORK/stats-train.json"
+    if [ "$TEST_SCENES" -gt 0 ]; then printf ', "test": '; cat "$WORK/stats-test.json"; fi
+    printf '}\n'; } > "$MODEL_DIR/data-stats.json"
 fi
 
 if [ "$STAGE" = all ] || [ "$STAGE" = train ]; then
@@ -83,7 +94,7 @@ if [ "$STAGE" = all ] || [ "$STAGE" = train ]; then
   if [ -f "$WORK/run/last.ckpt" ]; then start=(--resume)
   elif [ -n "$INIT_FROM" ]; then start=(--init-from "$INIT_FROM"); fi
   OMP_NUM_THREADS=${THREADS/#0/$(nproc)} "$BIN" train --data "$WORK/train" --val "$WORK/val" \
-    --preset fast --out "$WORK/run" --epochs "$EPOCHS" --decay-epochs "$DECAY_EPOCHS" \
+    --preset "$PRESET" --out "$WORK/run" --epochs "$EPOCHS" --decay-epochs "$DECAY_EPOCHS" \
     --lr "$LR" --batch "$BATCH" --workers "$WORKERS" --crop "$CROP" \
     --uncropped-fraction "$UNCROPPED" "${start[@]}"
   cp "$WORK/run/best.ckpt" "$MODEL_DIR/model.ckpt.tmp"

@@ -20,7 +20,7 @@ struct Args {
   std::vector<std::string> parts, objects;
   std::string mesh, units = "m", symmetry = "none", poseutils, mix;
   std::string out, camera, noise = "default", shard = "0/1", tote, prefix = "scene";
-  std::string pile = "scatter";
+  std::string pile = "scatter", physics = "default";
   double layers = 3.0;
   int64_t scenes = 0;
   int max_instances = 30;
@@ -54,6 +54,7 @@ void run(const Args& a) {
   if (!a.camera.empty()) o.camera = pprnet::io::read_camera_params(a.camera);
   data::parse_noise_spec(a.noise, o.noise, o.sensor);
   if (!a.tote.empty()) data::parse_tote_spec(a.tote, o.pile.tote);
+  data::parse_physics_spec(a.physics, o.pile);
   o.pile_mode = data::parse_pile_mode(a.pile);
   o.bulk.layers = a.layers;
   o.bulk_keep_tote = !a.tote.empty();
@@ -116,6 +117,11 @@ void setup(CLI::App& root) {
       ->capture_default_str();
   cmd->add_option("--layers", a->layers,
                   "Bulk piles: how many times the parts' flat footprints cover the tote floor")
+      ->capture_default_str();
+  cmd->add_option("--physics", a->physics,
+                  "Physics: default | key=value,... of concavity (m; larger = fewer convex "
+                  "pieces, faster), hull_vertices, hz, iterations, max_steps, rest_steps, "
+                  "friction, restitution")
       ->capture_default_str();
   cmd->add_flag("--no-tote-render", a->no_tote, "Do not render the tote (physics keeps it)");
   cmd->add_option("--prefix", a->prefix, "Scene name prefix (PREFIX_CCCC_KKK)")

@@ -20,7 +20,7 @@ struct Args {
   std::string mesh, units = "m", symmetry = "none", poseutils;
   std::string out, camera, noise = "default", bin = "none", tote, name;
   uint64_t seed = 0;
-  bool append = false, force = false;
+  bool append = false, force = false, no_empty = false;
 };
 
 void run(const Args& a) {
@@ -37,6 +37,7 @@ void run(const Args& a) {
   data::parse_noise_spec(a.noise, o.noise, o.sensor);
   o.sensor.seed = a.seed;
   o.backdrop = data::parse_backdrop(a.bin);
+  o.empty_bin = !a.no_empty;
   if (!a.tote.empty()) data::parse_tote_spec(a.tote, o.tote);
   o.existing = a.force    ? data::ExistingOutput::kOverwrite
                : a.append ? data::ExistingOutput::kAppend
@@ -49,6 +50,9 @@ void run(const Args& a) {
         "render %.0f ms\n",
         r.out_dir.c_str(), r.scene.c_str(), r.instances, r.visible, r.to_find,
         static_cast<long long>(r.depth_pixels), r.render_s * 1000);
+    if (r.wrote_empty)
+      std::printf("%s/empty/empty.PNG: the backdrop alone (the empty bin's capture)\n",
+                  r.out_dir.c_str());
     if (o.existing == data::ExistingOutput::kOverwrite) o.existing = data::ExistingOutput::kAppend;
     if (i == 0 && o.existing == data::ExistingOutput::kRefuse)
       o.existing = data::ExistingOutput::kAppend;  // the next files go into the folder just made
@@ -81,6 +85,8 @@ void setup(CLI::App& root) {
   cmd->add_option("--seed", a->seed, "Noise seed")->capture_default_str();
   cmd->add_option("--bin", a->bin, "Backdrop: none | floor (z = 0) | tote")->capture_default_str();
   cmd->add_option("--tote", a->tote, "Tote inner size LxWxH in metres, for --bin tote");
+  cmd->add_flag("--no-empty-bin", a->no_empty,
+                "Do not write the backdrop's capture (empty/empty.PNG, used by --crop empty-bin)");
   cmd->add_flag("--append", a->append, "Add to a dataset folder of the same options");
   cmd->add_flag("--force", a->force, "Replace a dataset there");
   cmd->callback([a] { run(*a); });

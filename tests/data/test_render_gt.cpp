@@ -85,6 +85,57 @@ TEST(RenderGt, StackedBricksOcclusionIdsAndFloor) {
   EXPECT_EQ(dup[1].segmentation_id, 2);
 }
 
+TEST(RenderGt, EmptyBinCaptureIsTheBackdropAloneSharedByTheFolder) {
+  TempDir tmp;
+  io::GtInstance g;
+  g.T_world_obj.t = Vec3(0, 0, 0.015);
+  io::write_ground_truth(tmp.sub("a.json"), {g});
+  g.T_world_obj.t = Vec3(0.01, 0, 0.015);
+  io::write_ground_truth(tmp.sub("b.json"), {g});
+  RenderGtOptions o;
+  o.gt_file = tmp.sub("a.json");
+  o.objects = {ObjectSpec::part("brick")};
+  o.camera = tiny_default_camera();
+  o.out_dir = tmp.sub("out");
+  o.backdrop = Backdrop::kFloor;
+  o.sensor.seed = 5;
+  EXPECT_TRUE(render_gt_scene(o).wrote_empty);
+  o.gt_file = tmp.sub("b.json");
+  o.existing = ExistingOutput::kAppend;
+  EXPECT_FALSE(render_gt_scene(o).wrote_empty) << "one capture per folder";
+
+  const SileaneDataset ds(o.out_dir);
+  for (const char* scene : {"a", "b"}) {
+    const auto empty = ds.read_empty_depth(scene, /*ideal=*/true);
+    ASSERT_TRUE(empty.has_value()) << scene;
+    const double q = io::depth_quantum(o.camera.clip_start, o.camera.clip_end);
+    EXPECT_NEAR((*empty)(32, 24), 1.4, q) << "the floor where the brick lies";
+    const auto noisy = ds.read_empty_depth(scene);
+    ASSERT_TRUE(noisy.has_value());
+    EXPECT_NE(noisy->data, ds.read_depth("a").data);
+  }
+  // Noise seed of the capture differs from the scene's: the noisy floor
+  // pixels away from the brick are not all equal between the two images.
+  const DepthImage e = *ds.read_empty_depth("a");
+  const DepthImage d = ds.read_depth("a");
+  int differ = 0, both = 0;
+  for (int v = 0; v < 48; ++v)
+    for (int u = 0; u < 10; ++u)
+      if (e(u, v) > 0 && d(u, v) > 0) {
+        ++both;
+        differ += e(u, v) != d(u, v);
+      }
+  ASSERT_GT(both, 100);
+  EXPECT_GT(differ, both / 4);
+
+  // No backdrop: nothing to capture.
+  o.backdrop = Backdrop::kNone;
+  o.out_dir = tmp.sub("none");
+  o.existing = ExistingOutput::kRefuse;
+  EXPECT_FALSE(render_gt_scene(o).wrote_empty);
+  EXPECT_FALSE(SileaneDataset(o.out_dir).read_empty_depth("b").has_value());
+}
+
 TEST(RenderGt, ClassWithoutObjectIsNamed) {
   TempDir tmp;
   io::GtInstance g;

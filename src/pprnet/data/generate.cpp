@@ -263,6 +263,56 @@ double parse_number(const std::string& s, const std::string& what) {
 
 json sensor_options_json(const render::SensorModelOptions& sensor) { return sensor_json(sensor); }
 
+void parse_physics_spec(const std::string& text, sim::PileOptions& pile) {
+  if (text.empty() || text == "default") return;
+  size_t start = 0;
+  while (start <= text.size()) {
+    size_t end = text.find(',', start);
+    if (end == std::string::npos) end = text.size();
+    const std::string item = text.substr(start, end - start);
+    start = end + 1;
+    const size_t eq = item.find('=');
+    PPRNET_CHECK(eq != std::string::npos && eq > 0,
+                 "--physics \"{}\": entry \"{}\" is not key=value", text, item);
+    const std::string key = item.substr(0, eq), value = item.substr(eq + 1);
+    const char* b = value.c_str();
+    char* e = nullptr;
+    const double v = std::strtod(b, &e);
+    PPRNET_CHECK(!value.empty() && e == b + value.size() && std::isfinite(v),
+                 "--physics {}: \"{}\" is not a number", key, value);
+    auto positive_int = [&](int lo, int hi) {
+      PPRNET_CHECK(v == std::floor(v) && v >= lo && v <= hi, "--physics {}={}: expected an integer in {}…{}",
+                   key, value, lo, hi);
+      return static_cast<int>(v);
+    };
+    if (key == "concavity") {
+      PPRNET_CHECK(v > 0 && v < 1, "--physics concavity={}: expected metres in (0, 1)", value);
+      pile.decomposition.concavity = v;
+    } else if (key == "hull_vertices") {
+      pile.decomposition.max_hull_vertices = positive_int(8, 1024);
+    } else if (key == "hz") {
+      PPRNET_CHECK(v >= 30 && v <= 10000, "--physics hz={}: expected 30…10000", value);
+      pile.time_step = 1.0 / v;
+    } else if (key == "iterations") {
+      pile.solver_iterations = positive_int(1, 1000);
+    } else if (key == "max_steps") {
+      pile.max_steps_per_drop = positive_int(1, 10000000);
+    } else if (key == "rest_steps") {
+      pile.rest_steps = positive_int(1, 100000);
+    } else if (key == "friction") {
+      PPRNET_CHECK(v >= 0 && v <= 10, "--physics friction={}: expected 0…10", value);
+      pile.friction = v;
+    } else if (key == "restitution") {
+      PPRNET_CHECK(v >= 0 && v <= 1, "--physics restitution={}: expected 0…1", value);
+      pile.restitution = v;
+    } else {
+      fail("--physics: unknown key \"{}\" (concavity, hull_vertices, hz, iterations, max_steps, "
+           "rest_steps, friction, restitution)",
+           key);
+    }
+  }
+}
+
 void parse_noise_spec(const std::string& text, bool& noise, render::SensorModelOptions& sensor) {
   if (text == "none" || text == "off") {
     noise = false;

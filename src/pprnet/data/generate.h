@@ -78,6 +78,12 @@ nlohmann::json sensor_options_json(const render::SensorModelOptions& sensor);
 /// Parses a tote size "LxWxH" (inner length, width, height, metres, e.g.
 /// "0.6x0.4x0.2") into `tote` (wall unchanged). Throws naming the bad value.
 void parse_tote_spec(const std::string& text, sim::ToteOptions& tote);
+/// `--physics KEY=VALUE,...` into `pile`: concavity (metres, HACD's largest
+/// accepted concavity: larger = fewer convex pieces = faster physics),
+/// hull_vertices, hz (1 / time step), iterations (solver), max_steps (per
+/// drop), rest_steps, friction, restitution. "default" or "" changes
+/// nothing. Throws pprnet::Error naming an unknown key or a value out of range.
+void parse_physics_spec(const std::string& text, sim::PileOptions& pile);
 
 /// How piles are made.
 enum class PileMode {

@@ -31,6 +31,14 @@ const char* backdrop_name(Backdrop b) {
   }
   return "?";
 }
+/// The empty-bin capture's noise seed: a splitmix64 step away from the scenes'.
+uint64_t empty_seed(uint64_t seed) {
+  uint64_t z = seed ^ 0x5EED0E3971B1E000ULL;
+  z += 0x9E3779B97F4A7C15ULL;
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
+}
 }  // namespace
 
 RenderGtReport render_gt_scene(const RenderGtOptions& opt) {
@@ -99,6 +107,13 @@ RenderGtReport render_gt_scene(const RenderGtOptions& opt) {
   ro.noise = opt.noise;
   ro.write_class = objects.size() > 1;
   RenderGtReport rep;
+  if (opt.empty_bin && opt.backdrop != Backdrop::kNone && !writer.has_empty("empty")) {
+    SceneRenderOptions eo = ro;
+    eo.sensor.seed = empty_seed(opt.sensor.seed);
+    const SceneRecord e = render_scene(renderer, handles, {}, opt.camera, eo, "empty");
+    writer.write_empty("empty", e.depth, e.depth_gt);
+    rep.wrote_empty = true;
+  }
   SceneRecord rec = render_scene(renderer, handles, inst, opt.camera, ro, name, &rep.render_s);
   // Keep the gt file's other fields.
   for (size_t i = 0; i < rec.gt.size(); ++i) rec.gt[i].extra = gt[i].extra;

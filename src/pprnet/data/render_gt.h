@@ -46,6 +46,12 @@ struct RenderGtOptions {
   Backdrop backdrop = Backdrop::kNone;
   sim::ToteOptions tote;  ///< for Backdrop::kTote
   ExistingOutput existing = ExistingOutput::kRefuse;
+  /// Also write the backdrop alone (the empty bin's capture a user takes
+  /// before filling it) as DIR/empty/empty.PNG (+ empty_gt/), once per
+  /// folder: every scene of the folder shares it
+  /// (SileaneDataset::empty_depth_path). Its noise seed is derived from the
+  /// sensor seed, distinct from every scene's. Ignored with Backdrop::kNone.
+  bool empty_bin = true;
 };
 
 struct RenderGtReport {
@@ -56,6 +62,7 @@ struct RenderGtReport {
   int to_find = 0;           ///< instances with occlusion rate ≤ 0.5
   int64_t depth_pixels = 0;  ///< pixels with an ideal depth
   double render_s = 0;
+  bool wrote_empty = false;  ///< the empty-bin capture was written by this call
 };
 
 /// Renders the gt file's poses and writes one scene. Segmentation ids: those
