@@ -30,28 +30,34 @@ include(PprnetModule)
 
 # ---------------------------------------------------------------------------
 # The library, one module per concern (src/pprnet/<concern>/). Each module's
-# sources are found by glob; its dependencies are declared here, in one place.
+# sources are found by glob; its dependencies are declared here, in one place:
+# exactly the modules and wrapped libraries its sources include
+# (scripts/check_deps.py, the CTest test check_deps, fails on a difference).
 # ---------------------------------------------------------------------------
 pprnet_module(core     DEPS Eigen3::Eigen nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt)
 pprnet_module(geometry DEPS pprnet_core nanoflann::nanoflann)
-pprnet_module(io       DEPS pprnet_geometry pprnet_assimp PNG::PNG)
-pprnet_module(eval     DEPS pprnet_io pprnet_geometry)
-pprnet_module(sim      DEPS pprnet_io pprnet_geometry pprnet_bullet)
-pprnet_module(render   DEPS pprnet_io pprnet_geometry pprnet_embree)
-pprnet_module(cloud    DEPS pprnet_io pprnet_geometry)
-pprnet_module(data     DEPS pprnet_cloud pprnet_render pprnet_sim pprnet_io pprnet_geometry)
-pprnet_module(cluster  DEPS pprnet_geometry)
-pprnet_module(registration DEPS pprnet_geometry)
-pprnet_module(grasp    DEPS pprnet_geometry)
-pprnet_module(baseline DEPS pprnet_data pprnet_cloud pprnet_io pprnet_geometry pprnet_registration pprnet_opencv)
+pprnet_module(io       DEPS pprnet_core pprnet_geometry pprnet_assimp PNG::PNG)
+pprnet_module(eval     DEPS pprnet_core pprnet_geometry pprnet_io nanoflann::nanoflann)
+pprnet_module(sim      DEPS pprnet_core pprnet_geometry pprnet_io pprnet_bullet)
+pprnet_module(render   DEPS pprnet_core pprnet_geometry pprnet_io pprnet_embree)
+pprnet_module(cloud    DEPS pprnet_core pprnet_geometry pprnet_io)
+pprnet_module(data     DEPS pprnet_core pprnet_geometry pprnet_io pprnet_cloud pprnet_render pprnet_sim)
+pprnet_module(cluster  DEPS pprnet_core pprnet_geometry)
+pprnet_module(registration DEPS pprnet_core pprnet_geometry nanoflann::nanoflann)
+pprnet_module(grasp    DEPS pprnet_core pprnet_geometry)
+pprnet_module(baseline DEPS pprnet_core pprnet_geometry pprnet_io pprnet_cloud pprnet_data
+              pprnet_registration pprnet_opencv)
 if(PPRNET_WITH_TORCH)
   # Ops register themselves with the dispatcher from static initialisers:
   # a shared library keeps the linker from dropping them.
   pprnet_module(ops    SHARED DEPS pprnet_torch)
-  pprnet_module(model  DEPS pprnet_ops pprnet_geometry pprnet_io pprnet_torch)
-  pprnet_module(train  DEPS pprnet_model pprnet_data pprnet_torch)
-  pprnet_module(infer  DEPS pprnet_model pprnet_data pprnet_eval pprnet_cluster pprnet_registration pprnet_grasp pprnet_baseline pprnet_torch)
-  pprnet_module(serve  DEPS pprnet_infer pprnet_httplib)
+  pprnet_module(model  DEPS pprnet_core pprnet_geometry pprnet_io pprnet_ops pprnet_torch)
+  pprnet_module(train  DEPS pprnet_core pprnet_geometry pprnet_io pprnet_cloud pprnet_data
+                pprnet_render pprnet_model pprnet_ops pprnet_torch)
+  pprnet_module(infer  DEPS pprnet_core pprnet_geometry pprnet_io pprnet_cloud pprnet_cluster
+                pprnet_data pprnet_grasp pprnet_model pprnet_registration pprnet_render
+                pprnet_torch)
+  pprnet_module(serve  DEPS pprnet_core pprnet_io pprnet_infer pprnet_httplib)
 endif()
 
 # ---------------------------------------------------------------------------
@@ -67,10 +73,19 @@ target_include_directories(pprnet PRIVATE ${PROJECT_SOURCE_DIR}/apps/pprnet)
 target_link_libraries(pprnet PRIVATE ${PPRNET_ALL_MODULES} CLI11::CLI11)
 pprnet_warnings(pprnet)
 
+include(PprnetInstall)
+
 if(PPRNET_BUILD_TESTS)
   enable_testing()
   include(GoogleTest)
   pprnet_tests()
+  # The link graph declared above is the include graph of src/pprnet/.
+  find_package(Python3 COMPONENTS Interpreter)
+  if(Python3_Interpreter_FOUND)
+    add_test(NAME check_deps
+             COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_deps.py
+                     ${PROJECT_SOURCE_DIR})
+  endif()
 endif()
 if(PPRNET_BUILD_BENCH)
   pprnet_benchmarks()

@@ -1,19 +1,16 @@
 # All third-party dependencies come from the system (Debian packages);
-# nothing is downloaded at configure or build time. Each is wrapped in an
-# interface target named pprnet_<dep> so modules declare what they use.
-find_package(Threads REQUIRED)
-find_package(OpenMP REQUIRED)
-find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(nlohmann_json 3 REQUIRED)
-find_package(fmt REQUIRED)
-find_package(spdlog REQUIRED)
+# nothing is downloaded at configure or build time. Those of the library are
+# found by pprnetFindDependencies.cmake (shipped with the installed package,
+# so find_package(pprnet) finds them again); some are wrapped here in an
+# interface target named pprnet_<dep> so modules declare what they use
+# (exported as pprnet::dep_<dep>).
+set(pprnet_WITH_TORCH ${PPRNET_WITH_TORCH})
+include(pprnetFindDependencies)
 find_package(CLI11 REQUIRED)
-find_package(PNG REQUIRED)
-find_package(nanoflann REQUIRED)
+
 add_library(pprnet_nanoflann INTERFACE)
 target_link_libraries(pprnet_nanoflann INTERFACE nanoflann::nanoflann)
 
-find_package(assimp REQUIRED)
 add_library(pprnet_assimp INTERFACE)
 if(TARGET assimp::assimp)
   target_link_libraries(pprnet_assimp INTERFACE assimp::assimp)
@@ -22,17 +19,14 @@ else()
   target_link_libraries(pprnet_assimp INTERFACE ${ASSIMP_LIBRARIES})
 endif()
 
-# Bullet: module mode gives variables, no targets. The double-precision
-# build is used: the single-precision one hides interpenetrations of several
-# millimetres between hulls at part scale (SPEC 7).
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(BULLET64 REQUIRED IMPORTED_TARGET bullet-float64)
+# Bullet: the double-precision build is used: the single-precision one hides
+# interpenetrations of several millimetres between hulls at part scale
+# (SPEC 7).
 find_library(PPRNET_HACD64 NAMES HACD-float64 REQUIRED)
 add_library(pprnet_bullet INTERFACE)
 target_link_libraries(pprnet_bullet INTERFACE PkgConfig::BULLET64 ${PPRNET_HACD64})
 target_compile_definitions(pprnet_bullet INTERFACE BT_USE_DOUBLE_PRECISION)
 
-find_package(embree 3 REQUIRED)
 add_library(pprnet_embree INTERFACE)
 if(TARGET embree)
   target_link_libraries(pprnet_embree INTERFACE embree)
@@ -51,19 +45,19 @@ if(PPRNET_HTTPLIB_LIBRARY)
   target_link_libraries(pprnet_httplib INTERFACE ${PPRNET_HTTPLIB_LIBRARY})
 endif()
 
-# OpenCV contrib's surface_matching: the PPF baseline (Drost et al.).
-find_package(OpenCV REQUIRED COMPONENTS core surface_matching)
 add_library(pprnet_opencv INTERFACE)
 target_include_directories(pprnet_opencv INTERFACE ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(pprnet_opencv INTERFACE ${OpenCV_LIBS})
 
+set(PPRNET_DEP_WRAPPERS pprnet_nanoflann pprnet_assimp pprnet_bullet pprnet_embree pprnet_httplib
+    pprnet_opencv)
 if(PPRNET_WITH_TORCH)
-  find_package(Torch REQUIRED)
   add_library(pprnet_torch INTERFACE)
   target_link_libraries(pprnet_torch INTERFACE ${TORCH_LIBRARIES} OpenMP::OpenMP_CXX)
   # TORCH_CXX_FLAGS carries the ABI flag of the LibTorch found.
   separate_arguments(PPRNET_TORCH_FLAGS UNIX_COMMAND "${TORCH_CXX_FLAGS}")
   target_compile_options(pprnet_torch INTERFACE ${PPRNET_TORCH_FLAGS})
+  list(APPEND PPRNET_DEP_WRAPPERS pprnet_torch)
   set(PPRNET_WITH_CUDA OFF)
   if(TORCH_CUDA_LIBRARIES OR CUDA_FOUND)
     include(CheckLanguage)

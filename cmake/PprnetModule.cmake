@@ -1,7 +1,9 @@
 # pprnet_module(NAME [SHARED] DEPS dep...)
 #   One library per concern: sources src/pprnet/NAME/**/*.cpp (and *.cu when
 #   CUDA is enabled), target pprnet_NAME. Include paths are rooted at src/,
-#   so code includes "pprnet/geometry/pose.h".
+#   so code includes "pprnet/geometry/pose.h"; installed under
+#   include/pprnet/NAME/.
+include(GNUInstallDirs)
 set(PPRNET_ALL_MODULES "" CACHE INTERNAL "")
 
 function(pprnet_warnings target)
@@ -25,16 +27,24 @@ function(pprnet_module name)
     else()
       add_library(${target} STATIC ${srcs})
     endif()
-    target_include_directories(${target} PUBLIC ${PROJECT_SOURCE_DIR}/src)
+    target_include_directories(${target} PUBLIC
+      $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/src>
+      $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
     target_link_libraries(${target} PUBLIC ${M_DEPS} OpenMP::OpenMP_CXX Threads::Threads)
     target_compile_definitions(${target} PRIVATE
       PPRNET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
     pprnet_warnings(${target})
   else()
     add_library(${target} INTERFACE)
-    target_include_directories(${target} INTERFACE ${PROJECT_SOURCE_DIR}/src)
+    target_include_directories(${target} INTERFACE
+      $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/src>
+      $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
     target_link_libraries(${target} INTERFACE ${M_DEPS})
   endif()
+  # Installed and exported as pprnet::NAME (cmake/PprnetInstall.cmake); the
+  # same name works in a build that adds pprnet as a subdirectory.
+  set_target_properties(${target} PROPERTIES EXPORT_NAME ${name})
+  add_library(pprnet::${name} ALIAS ${target})
   set(PPRNET_ALL_MODULES ${PPRNET_ALL_MODULES} ${target} CACHE INTERNAL "")
 endfunction()
 
@@ -54,9 +64,22 @@ function(pprnet_tests)
     if(NOT srcs)
       continue()
     endif()
+    # Tests may also use modules their module does not depend on (an
+    # end-to-end infer test evaluates with eval): link what they include.
+    set(extra "")
+    foreach(src ${srcs})
+      file(STRINGS ${src} lines REGEX "^[ \t]*#[ \t]*include[ \t]+\"pprnet/[a-z0-9_]+/")
+      foreach(line ${lines})
+        string(REGEX REPLACE ".*\"pprnet/([a-z0-9_]+)/.*" "\\1" used "${line}")
+        if(TARGET pprnet_${used})
+          list(APPEND extra pprnet_${used})
+        endif()
+      endforeach()
+    endforeach()
+    list(REMOVE_DUPLICATES extra)
     add_executable(test_${name} ${srcs})
-    target_link_libraries(test_${name} PRIVATE pprnet_${name} GTest::gtest GTest::gtest_main
-      GTest::gmock)
+    target_link_libraries(test_${name} PRIVATE pprnet_${name} ${extra} GTest::gtest
+      GTest::gtest_main GTest::gmock)
     target_include_directories(test_${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
     target_compile_definitions(test_${name} PRIVATE
       PPRNET_SHARED_DATA_DIR="${PPRNET_SHARED_DATA_DIR}"
