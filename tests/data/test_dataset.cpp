@@ -2,8 +2,10 @@
 #include "pprnet/data/dataset.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/io/camera_io.h"
 #include "pprnet/io/json_io.h"
 #include "pprnet/io/poseutils_io.h"
+#include "pprnet/io/scene_io.h"
 #include "pprnet/render/primitives.h"
 #include "test_util.h"
 
@@ -325,26 +327,58 @@ TEST(SileaneDataset, BadInputIsNamed) {
   EXPECT_THROW(SileaneDatasetWriter(tmp.sub("ds2"), m, objs, cam), Error);
 }
 
-TEST(SileaneDataset, ReadsSileaneFolderWithoutManifest) {
-  const fs::path shared = fs::path(PPRNET_SHARED_DATA_DIR);
-  const fs::path sample = shared / "sileane-bunny-sample";
-  if (!fs::exists(sample / "gt") || !fs::exists(shared / "sileane-camera_params.txt"))
-    GTEST_SKIP() << "reference data not found at " << shared;
-  TempDir tmp;
-  const fs::path dir = fs::path(tmp.sub("bunny"));
-  fs::create_directories(dir);
-  fs::copy(sample / "gt", dir / "gt");
-  fs::copy_file(sample / "poseutils.json", dir / "poseutils.json");
-  fs::copy_file(shared / "sileane-camera_params.txt", dir / "camera_params.txt");
+// A folder as the Siléane dataset ships it (gt/, poseutils.json,
+// camera_params.txt; no manifest, no objects/): one written here, and the
+// official bunny sample's, where present.
+void expect_reads_folder_without_manifest(const fs::path& dir, size_t scenes,
+                                          const std::string& first, size_t first_instances,
+                                          double threshold) {
+  SCOPED_TRACE(dir.string());
   const SileaneDataset ds(dir.string());
   EXPECT_FALSE(ds.manifest().has_value());
   EXPECT_EQ(ds.num_classes(), 1);
-  EXPECT_EQ(ds.num_scenes(), 11u);
-  EXPECT_EQ(ds.scene_names().front(), "bunny_3_070");
+  EXPECT_EQ(ds.num_scenes(), scenes);
+  EXPECT_EQ(ds.scene_names().front(), first);
   EXPECT_EQ(ds.camera().width, 506);
-  EXPECT_NEAR(ds.poseutils().distance_threshold, 0.023435524106, 1e-9);
-  EXPECT_GE(ds.read_ground_truth("bunny_3_070").size(), 70u);
+  EXPECT_NEAR(ds.poseutils().distance_threshold, threshold, 1e-9);
+  EXPECT_GE(ds.read_ground_truth(first).size(), first_instances);
   EXPECT_TRUE(is_dataset_folder(dir.string()));
+}
+
+TEST(SileaneDataset, ReadsSileaneFolderWithoutManifest) {
+  TempDir tmp;
+  const fs::path dir = fs::path(tmp.sub("parts"));
+  fs::create_directories(dir / "gt");
+  for (int s = 0; s < 3; ++s) {
+    std::vector<io::GtInstance> gt(70 + s);
+    for (size_t i = 0; i < gt.size(); ++i) {
+      gt[i].T_world_obj.t = Vec3(0.004 * static_cast<double>(i), -0.1, 0.2);
+      gt[i].segmentation_id = 65535 - static_cast<int>(i);
+      gt[i].occlusion_rate = static_cast<double>(i % 10) / 10;
+    }
+    io::write_ground_truth((dir / "gt" / ("part_3_0" + std::to_string(70 + s) + ".json")).string(),
+                           gt);
+  }
+  PoseUtils pu;
+  pu.type = PoseUtils::Type::Affine;
+  pu.Lambda = Vec3(0.021, 0.034, 0.047).asDiagonal();
+  pu.distance_threshold = 0.0231;
+  io::write_poseutils((dir / "poseutils.json").string(), pu);
+  Camera cam = default_camera();
+  cam.width = 506;
+  cam.height = 474;
+  io::write_camera_params((dir / "camera_params.txt").string(), cam);
+  expect_reads_folder_without_manifest(dir, 3, "part_3_070", 70, 0.0231);
+
+  const fs::path shared = fs::path(PPRNET_SHARED_DATA_DIR);
+  const fs::path sample = shared / "sileane-bunny-sample";
+  if (!fs::exists(sample / "gt") || !fs::exists(shared / "sileane-camera_params.txt")) return;
+  const fs::path bunny = fs::path(tmp.sub("bunny"));
+  fs::create_directories(bunny);
+  fs::copy(sample / "gt", bunny / "gt");
+  fs::copy_file(sample / "poseutils.json", bunny / "poseutils.json");
+  fs::copy_file(shared / "sileane-camera_params.txt", bunny / "camera_params.txt");
+  expect_reads_folder_without_manifest(bunny, 11, "bunny_3_070", 70, 0.023435524106);
 }
 
 }  // namespace

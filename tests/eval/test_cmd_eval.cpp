@@ -1,15 +1,24 @@
-// End-to-end test of `pprnet eval` (skips when the pprnet binary or the
-// bunny sample is absent): JSON output, SVG plot, exit codes.
+// End-to-end tests of `pprnet eval` (skip when the pprnet binary is absent):
+// JSON output, SVG plot, exit codes, on scenes written by the test and on
+// the official bunny sample (where present).
+#include "pprnet/eval/evaluation.h"
 #include "pprnet/io/json_io.h"
+#include "pprnet/io/poseutils_io.h"
+#include "pprnet/io/scene_io.h"
+
+#include <fmt/format.h>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include <sys/wait.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <random>
 #include <string>
+#include <vector>
 
 namespace fs = std::filesystem;
 
@@ -34,11 +43,15 @@ Proc run(const std::string& cmd) {
 
 }  // namespace
 
-TEST(CmdEval, BunnyJsonPlotAndErrors) {
+namespace {
+
+// JSON output (the library's figures), the SVG plot, the table and a clear
+// error with exit status 1, on a Siléane-layout folder `dir` (gt/,
+// results/, poseutils.json); `ref` holds the expected AP, MAP, F1, R99,
+// R50 and `scenes` their count.
+void check_cmd_eval(const fs::path& dir, const nlohmann::json& ref, size_t scenes) {
+  SCOPED_TRACE(dir.string());
   const fs::path bin = fs::path(PPRNET_BINARY_DIR) / "pprnet";
-  const fs::path dir = fs::path(PPRNET_SHARED_DATA_DIR) / "sileane-bunny-sample";
-  if (!fs::exists(bin)) GTEST_SKIP() << "no " << bin;
-  if (!fs::exists(dir / "gt")) GTEST_SKIP() << "no " << dir;
   const fs::path svg =
       fs::temp_directory_path() / ("pprnet_cmd_eval_" + std::to_string(::getpid()) + ".svg");
   const std::string base = bin.string() + " eval --gt " + (dir / "gt").string() + " --results " +
@@ -47,10 +60,9 @@ TEST(CmdEval, BunnyJsonPlotAndErrors) {
   const Proc r = run(base + " --json --plot " + svg.string());
   ASSERT_EQ(r.status, 0) << r.out;
   const auto j = nlohmann::json::parse(r.out.substr(r.out.find('{')));
-  const auto ref = pprnet::io::read_json_file((dir / "reference_metrics.json").string());
   for (const char* k : {"AP", "MAP", "F1", "R99", "R50"})
     EXPECT_NEAR(j[k].get<double>(), ref[k].get<double>(), 1e-9) << k;
-  EXPECT_EQ(j["scenes"].size(), 11u);
+  EXPECT_EQ(j["scenes"].size(), scenes);
   EXPECT_TRUE(j.contains("timing_s"));
   ASSERT_TRUE(fs::exists(svg));
   EXPECT_GT(fs::file_size(svg), 500u);
@@ -58,12 +70,81 @@ TEST(CmdEval, BunnyJsonPlotAndErrors) {
   // Table output names the metrics and the wall time.
   const Proc t = run(base);
   EXPECT_EQ(t.status, 0);
-  EXPECT_NE(t.out.find("AP  0.7979"), std::string::npos) << t.out;
-  EXPECT_NE(t.out.find("Evaluated 11 scenes in"), std::string::npos) << t.out;
+  EXPECT_NE(t.out.find(fmt::format("AP  {:.4f}", ref["AP"].get<double>())), std::string::npos)
+      << t.out;
+  EXPECT_NE(t.out.find(fmt::format("Evaluated {} scenes in", scenes)), std::string::npos) << t.out;
   // A missing folder: one error line, exit 1.
   const Proc e =
       run(bin.string() + " eval --gt /nonexistent_gt --results " + (dir / "results").string() +
           " --poseutils " + (dir / "poseutils.json").string());
   EXPECT_EQ(e.status, 1);
   EXPECT_NE(e.out.find("/nonexistent_gt"), std::string::npos) << e.out;
+}
+
+}  // namespace
+
+// Scenes written here: per scene a few parts, results found exactly,
+// slightly off, far off (false positives) or missing, with scores; the
+// figures `pprnet eval` prints must be the library's.
+TEST(CmdEval, JsonPlotAndErrorsOnWrittenScenes) {
+  const fs::path bin = fs::path(PPRNET_BINARY_DIR) / "pprnet";
+  if (!fs::exists(bin)) GTEST_SKIP() << "no " << bin;
+  const fs::path dir =
+      fs::temp_directory_path() / ("pprnet_cmd_eval_scenes_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir / "gt");
+  fs::create_directories(dir / "results");
+  pprnet::PoseUtils pu;
+  pu.type = pprnet::PoseUtils::Type::Affine;
+  pu.Lambda = pprnet::Vec3(0.02, 0.03, 0.04).asDiagonal();
+  pu.distance_threshold = 0.01;
+  pprnet::io::write_poseutils((dir / "poseutils.json").string(), pu);
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (int s = 0; s < 4; ++s) {
+    std::vector<pprnet::io::GtInstance> gt;
+    std::vector<pprnet::io::Detection> res;
+    for (int i = 0; i < 6 + s; ++i) {
+      pprnet::io::GtInstance g;
+      g.T_world_obj.R = pprnet::Quat(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5)
+                            .normalized()
+                            .toRotationMatrix();
+      g.T_world_obj.t = pprnet::Vec3(0.05 * i, 0.02 * s, 0.1);
+      g.segmentation_id = 100 + i;
+      g.occlusion_rate = std::round(u(rng) * 10) / 10;
+      gt.push_back(g);
+      const double kind = u(rng);
+      if (kind < 0.2) continue;  // missed
+      pprnet::io::Detection d;
+      d.T_world_obj = g.T_world_obj;
+      if (kind > 0.8)
+        d.T_world_obj.t.x() += 0.03;  // a false positive
+      else if (kind > 0.5)
+        d.T_world_obj.t.y() += 0.002;  // slightly off, found
+      d.score = u(rng);
+      res.push_back(d);
+    }
+    const std::string name = fmt::format("scene_0_{:03d}.json", s);
+    pprnet::io::write_ground_truth((dir / "gt" / name).string(), gt);
+    pprnet::io::write_results((dir / "results" / name).string(), res);
+  }
+  const auto r = pprnet::eval::evaluate(
+      pprnet::eval::load_scenes((dir / "gt").string(), (dir / "results").string()), pu, {});
+  ASSERT_GT(r.ap, 0.0);
+  ASSERT_LT(r.ap, 1.0);
+  const nlohmann::json ref = {
+      {"AP", r.ap}, {"MAP", r.map}, {"F1", r.f1}, {"R99", r.r99}, {"R50", r.r50}};
+  check_cmd_eval(dir, ref, 4);
+  fs::remove_all(dir);
+}
+
+// The official bunny sample: the official tool's figures (where present).
+TEST(CmdEval, BunnyJsonPlotAndErrors) {
+  const fs::path bin = fs::path(PPRNET_BINARY_DIR) / "pprnet";
+  const fs::path dir = fs::path(PPRNET_SHARED_DATA_DIR) / "sileane-bunny-sample";
+  if (!fs::exists(bin)) GTEST_SKIP() << "no " << bin;
+  if (!fs::exists(dir / "gt")) GTEST_SKIP() << "no " << dir;
+  const auto ref = pprnet::io::read_json_file((dir / "reference_metrics.json").string());
+  check_cmd_eval(dir, ref, 11);
+  EXPECT_NEAR(ref["AP"].get<double>(), 0.7979, 5e-5);
 }

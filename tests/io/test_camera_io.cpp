@@ -9,6 +9,8 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <string>
+#include <vector>
 
 namespace fs = std::filesystem;
 using namespace pprnet;
@@ -46,20 +48,29 @@ std::string error_of(F&& f) {
 
 }  // namespace
 
+// A camera_params.txt as the Siléane dataset publishes it (tabs, the
+// quaternion w x y z, "e-008" exponents): valid_text() holds its published
+// values; the reference copy under PPRNET_SHARED_DATA_DIR is read as well
+// when present.
 TEST(CameraIo, ReadsSileaneCamera) {
-  if (!fs::exists(kSileane)) GTEST_SKIP() << "no reference data at " << kSileane;
-  const Camera c = io::read_camera_params(kSileane);
-  EXPECT_EQ(c.width, 506);
-  EXPECT_EQ(c.height, 474);
-  EXPECT_DOUBLE_EQ(c.fu, 1152.31);
-  EXPECT_DOUBLE_EQ(c.cu, 139.459);
-  EXPECT_DOUBLE_EQ(c.cv, 237.001);
-  EXPECT_DOUBLE_EQ(c.clip_start, 0.87599);
-  EXPECT_DOUBLE_EQ(c.clip_end, 1.70602);
-  EXPECT_TRUE(c.T_world_cam.t.isApprox(Vec3(-0.1, 0, 1.5)));
-  // A half turn about x: the optical axis (+z) points down the world z.
-  EXPECT_NEAR((c.T_world_cam.R - Vec3(1, -1, -1).asDiagonal().toDenseMatrix()).norm(), 0, 1e-6);
-  EXPECT_NEAR((c.T_world_cam.R * Vec3(0, 0, 1) - Vec3(0, 0, -1)).norm(), 0, 1e-6);
+  std::vector<std::string> files = {tmp_path("sileane_camera_params.txt")};
+  write_text(files[0], valid_text());
+  if (fs::exists(kSileane)) files.push_back(kSileane);
+  for (const std::string& f : files) {
+    SCOPED_TRACE(f);
+    const Camera c = io::read_camera_params(f);
+    EXPECT_EQ(c.width, 506);
+    EXPECT_EQ(c.height, 474);
+    EXPECT_DOUBLE_EQ(c.fu, 1152.31);
+    EXPECT_DOUBLE_EQ(c.cu, 139.459);
+    EXPECT_DOUBLE_EQ(c.cv, 237.001);
+    EXPECT_DOUBLE_EQ(c.clip_start, 0.87599);
+    EXPECT_DOUBLE_EQ(c.clip_end, 1.70602);
+    EXPECT_TRUE(c.T_world_cam.t.isApprox(Vec3(-0.1, 0, 1.5)));
+    // A half turn about x: the optical axis (+z) points down the world z.
+    EXPECT_NEAR((c.T_world_cam.R - Vec3(1, -1, -1).asDiagonal().toDenseMatrix()).norm(), 0, 1e-6);
+    EXPECT_NEAR((c.T_world_cam.R * Vec3(0, 0, 1) - Vec3(0, 0, -1)).norm(), 0, 1e-6);
+  }
 }
 
 // The convention check: with "camera looks along +z" and u = fu x / z + cu,

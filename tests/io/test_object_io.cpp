@@ -253,25 +253,51 @@ TEST_F(ObjectIoTest, DescribeMeshDetectsAndChecksSymmetry) {
   EXPECT_FALSE(object_info_to_json(wrong)["symmetry"]["check"]["ok"].get<bool>());
 }
 
-TEST(ObjectInfo, BunnyDescriptionInTheCanonicalFrame) {
-  const std::string mesh_path = kData + "/meshes/SileaneBunny.obj";
-  if (!fs::exists(mesh_path)) GTEST_SKIP() << "no " << mesh_path;
-  const fs::path dir = fs::path(::testing::TempDir()) / "pprnet_object_info_bunny";
+// An object description naming a mesh file is described in the canonical
+// frame (centroid at the origin, inertial axes): `lambda` are Λ's inertial
+// eigenvalues, `threshold` the distance threshold expected.
+void expect_canonical_description(const std::string& mesh_path, const Vec3& lambda,
+                                  double threshold, double tol) {
+  SCOPED_TRACE(mesh_path);
+  const fs::path dir = fs::path(::testing::TempDir()) / "pprnet_object_info_canonical";
   fs::create_directories(dir);
   ObjectDescription d;
-  d.name = "bunny";
+  d.name = "part";
   d.mesh_path = mesh_path;
-  write_object_description((dir / "bunny.json").string(), d);
-  const ObjectInfo info = describe_object((dir / "bunny.json").string());
+  write_object_description((dir / "part.json").string(), d);
+  const ObjectInfo info = describe_object((dir / "part.json").string());
   EXPECT_TRUE(info.is_description);
   EXPECT_EQ(info.poseutils_frame, "canonical");
   EXPECT_EQ(info.poseutils.Rref2i, Mat3::Identity());
   EXPECT_LT(info.properties.centroid.norm(), 1e-9);
-  // Λ's eigenvalues are those of the official (inertial) file.
-  EXPECT_NEAR(info.properties.Lambda_inertial(0, 0), 0.0263663, 1e-4);
-  EXPECT_NEAR(info.properties.Lambda_inertial(2, 2), 0.0484393, 1e-4);
-  EXPECT_NEAR(info.poseutils.distance_threshold, 0.023435524, 1e-4);
+  for (int i = 0; i < 3; ++i)
+    EXPECT_NEAR(info.properties.Lambda_inertial(i, i), lambda[i], tol) << "Lambda " << i;
+  EXPECT_NEAR(info.poseutils.distance_threshold, threshold, tol);
   fs::remove_all(dir);
+}
+
+TEST(ObjectInfo, MeshDescriptionInTheCanonicalFrame) {
+  // An OBJ file of an irregular part, off the origin and tilted: Λ's
+  // eigenvalues and the threshold are those of the mesh in its file frame.
+  TriangleMesh m = prism(7, 0.04, 0.03, Vec3::Zero(), Vec3::UnitZ(), Vec3::UnitX());
+  const Mat3 R = Quat(0.9, 0.2, -0.3, 0.1).normalized().toRotationMatrix();
+  for (auto& v : m.vertices) v = R * Vec3(v.x() * 1.3, v.y() * 0.6, v.z()) + Vec3(0.3, -0.2, 0.1);
+  const fs::path obj = fs::path(::testing::TempDir()) / "pprnet_object_info_part.obj";
+  {
+    std::ofstream out(obj);
+    out.precision(17);
+    for (const auto& v : m.vertices) out << "v " << v.x() << " " << v.y() << " " << v.z() << "\n";
+    for (const auto& t : m.triangles)
+      out << "f " << t[0] + 1 << " " << t[1] + 1 << " " << t[2] + 1 << "\n";
+  }
+  const SurfaceProperties p = compute_surface_properties(load_mesh(obj.string()));
+  expect_canonical_description(obj.string(), p.Lambda_inertial.diagonal(), p.distance_threshold,
+                               1e-9);
+  fs::remove(obj);
+  // The Siléane bunny (where present): the official file's Λ and threshold.
+  const std::string mesh_path = kData + "/meshes/SileaneBunny.obj";
+  if (!fs::exists(mesh_path)) return;
+  expect_canonical_description(mesh_path, Vec3(0.0263663, 0.0338224, 0.0484393), 0.023435524, 1e-4);
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include <filesystem>
+#include <fstream>
 #include <random>
 
 namespace pprnet::io {
@@ -40,9 +41,35 @@ json affine_json() {
           {"distance_threshold", 0.02}};
 }
 
-TEST(PoseUtilsIo, ReadsTheOfficialBunnyFile) {
+// A poseutils.json laid out as the official evaluation tool's files are
+// (line breaks inside the arrays, "-0.0", tref2i as a column), with values
+// written for this test; then the official bunny file, where present.
+TEST(PoseUtilsIo, ReadsTheOfficialLayout) {
+  const std::string fixture =
+      (fs::path(::testing::TempDir()) / "pprnet_poseutils_official_layout.json").string();
+  std::ofstream(fixture)
+      << "{\n\"type\": \"AffinePoseUtils\",\n"
+         "\"Lambda\": [[0.0312, 0.0, 0.0], \n            [0.0, 0.0405, 0.0], \n"
+         "            [-0.0, 0.0, 0.0517]],\n            \n"
+         "\"G\": [[[1.0, 0.0, 0.0], \n    [0.0, 1.0, 0.0], \n    [0.0, 0.0, 1.0]],\n"
+         "      [[-1.0, 0.0, 0.0], \n    [0.0, -1.0, 0.0], \n    [0.0, 0.0, 1.0]]], \n\n"
+         "\"Rref2i\": [[ 0.0  , -1.0,  0.0],\n       [ 1.0,  0.0  , -0.0 ],\n"
+         "       [ 0.0,  0.0 ,  1.0 ]], \n    \n"
+         "\"tref2i\": [[-0.0021], [0.0013], [-0.0047]],\n\n"
+         "\"distance_threshold\": 0.0185\n\n}\n";
+  const PoseUtils f = read_poseutils(fixture);
+  EXPECT_EQ(f.type, PoseUtils::Type::Affine);
+  EXPECT_DOUBLE_EQ(f.Lambda(1, 1), 0.0405);
+  EXPECT_DOUBLE_EQ(f.Lambda(2, 0), 0.0);
+  ASSERT_EQ(f.G.size(), 2u);
+  EXPECT_EQ(f.G[1], Mat3(Vec3(-1, -1, 1).asDiagonal()));
+  EXPECT_DOUBLE_EQ(f.Rref2i(0, 1), -1.0);
+  EXPECT_DOUBLE_EQ(f.tref2i.z(), -0.0047);
+  EXPECT_DOUBLE_EQ(f.distance_threshold, 0.0185);
+  fs::remove(fixture);
+
   const std::string path = kData + "/sileane-bunny-sample/poseutils.json";
-  if (!fs::exists(path)) GTEST_SKIP() << "no " << path;
+  if (!fs::exists(path)) return;
   const PoseUtils p = read_poseutils(path);
   EXPECT_EQ(p.type, PoseUtils::Type::Affine);
   EXPECT_DOUBLE_EQ(p.Lambda(0, 0), 0.0263663);

@@ -123,9 +123,28 @@ TEST(SceneIo, EmptyListIsValid) {
   EXPECT_TRUE(io::results_from_json(json::array(), "x").empty());
 }
 
-TEST(SceneIo, ReadsOfficialSileaneFiles) {
-  const fs::path dir = fs::path(PPRNET_SHARED_DATA_DIR) / "sileane-bunny-sample";
-  if (!fs::exists(dir / "gt")) GTEST_SKIP() << "no " << dir;
+// A gt/ + results/ pair laid out as the official Siléane files are (one
+// line per file, keys R, segmentation_id, occlusion_rate, t; results with
+// score, no class), values written for this test.
+void write_official_layout_sample(const fs::path& dir) {
+  fs::create_directories(dir / "gt");
+  fs::create_directories(dir / "results");
+  write_text(dir / "gt" / "part_0_001.json",
+             "[{\"R\": [[-0.3566425243013265, -0.8250776361023102, 0.4382385243948794], "
+             "[0.45983937684029086, -0.5633587301915122, -0.6864216551247053], "
+             "[0.8132366552038284, -0.04328782185361957, 0.5803208656528376]], "
+             "\"segmentation_id\": 65535, \"occlusion_rate\": 0.12437816549001862, "
+             "\"t\": [-0.120417, -0.051902, 0.230718]}, "
+             "{\"R\": [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]], "
+             "\"segmentation_id\": 64599, \"occlusion_rate\": 1.0, \"t\": [0.05, 0.1, 0.2]}]");
+  write_text(dir / "results" / "part_0_001.json",
+             "[{\"R\": [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]], "
+             "\"score\": 152.375, \"t\": [0.05012, 0.09871, 0.20064]}]");
+}
+
+// Every gt file with its results file: valid rotations, rates, no class.
+void check_official_layout(const fs::path& dir, size_t min_gt, size_t min_results) {
+  SCOPED_TRACE(dir.string());
   size_t n_gt = 0, n_res = 0;
   for (const auto& e : fs::directory_iterator(dir / "gt")) {
     const auto gt = io::read_ground_truth(e.path().string());
@@ -137,8 +156,26 @@ TEST(SceneIo, ReadsOfficialSileaneFiles) {
     n_gt += gt.size();
     n_res += io::read_results((dir / "results" / e.path().filename()).string()).size();
   }
-  EXPECT_GT(n_gt, 0u);
-  EXPECT_GT(n_res, 0u);
+  EXPECT_GE(n_gt, min_gt);
+  EXPECT_GE(n_res, min_results);
+}
+
+TEST(SceneIo, ReadsOfficialSileaneFiles) {
+  const fs::path sample = temp_dir("official_layout");
+  write_official_layout_sample(sample);
+  check_official_layout(sample, 2, 1);
+  const auto gt = io::read_ground_truth((sample / "gt" / "part_0_001.json").string());
+  ASSERT_EQ(gt.size(), 2u);
+  EXPECT_EQ(gt[0].segmentation_id, 65535);
+  EXPECT_DOUBLE_EQ(gt[1].occlusion_rate, 1.0);
+  EXPECT_DOUBLE_EQ(gt[0].T_world_obj.t.z(), 0.230718);
+  const auto res = io::read_results((sample / "results" / "part_0_001.json").string());
+  ASSERT_EQ(res.size(), 1u);
+  EXPECT_DOUBLE_EQ(res[0].score, 152.375);
+  fs::remove_all(sample);
+  // The official bunny sample, where present.
+  const fs::path dir = fs::path(PPRNET_SHARED_DATA_DIR) / "sileane-bunny-sample";
+  if (fs::exists(dir / "gt")) check_official_layout(dir, 1, 1);
 }
 
 TEST(SceneIo, MalformedJsonNamesFile) {
