@@ -9,7 +9,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 PACKAGES=(
-  build-essential cmake pkg-config git
+  build-essential cmake pkg-config git python3
   libtorch-dev libopenblas0-openmp libgloo-dev
   libeigen3-dev
   libbullet-dev libbullet-extras-dev
