@@ -12,6 +12,7 @@ endif()
 option(PPRNET_BUILD_TESTS "Build the GoogleTest suites" ${PPRNET_TOP_LEVEL})
 option(PPRNET_BUILD_BENCH "Build the Google Benchmark programs" ${PPRNET_TOP_LEVEL})
 option(PPRNET_WITH_TORCH "Build the network, training and inference (needs LibTorch)" ON)
+option(PPRNET_INSTALL "Generate the install rules (cmake --install)" ${PPRNET_TOP_LEVEL})
 set(PPRNET_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
     "Reference data for tests (tests skip where it is absent)")
 

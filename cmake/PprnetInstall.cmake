@@ -7,6 +7,8 @@
 #               dependency finder)
 #   pkg-config  pprnet.pc (lib/pkgconfig/)
 # Both are relocatable: `cmake --install build --prefix DIR` works for any DIR.
+# pprnet::pprnet (every module) also exists when pprnet is added as a
+# subdirectory, where the install rules are off by default (PPRNET_INSTALL).
 include(CMakePackageConfigHelpers)
 
 set(PPRNET_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/pprnet)
@@ -22,6 +24,10 @@ foreach(w ${PPRNET_DEP_WRAPPERS})
   string(REGEX REPLACE "^pprnet_" "dep_" n ${w})
   set_target_properties(${w} PROPERTIES EXPORT_NAME ${n})
 endforeach()
+
+if(NOT PPRNET_INSTALL)
+  return()
+endif()
 
 install(TARGETS ${PPRNET_ALL_MODULES} pprnet_library ${PPRNET_DEP_WRAPPERS}
   EXPORT pprnetTargets
