@@ -92,6 +92,7 @@ std::vector<std::string> render_piles(const SileaneBenchmarkOptions& o, const st
   r.out_dir = dir;
   r.backdrop = data::Backdrop::kFloor;
   r.existing = data::ExistingOutput::kOverwrite;
+  r.dataset_seed = o.first_seed;  // each scene has its own noise seed (render_seed)
   const auto t0 = std::chrono::steady_clock::now();
   int done = 0;
   for (int s = 0; s < o.seeds; ++s)

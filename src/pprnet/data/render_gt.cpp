@@ -80,7 +80,7 @@ RenderGtReport render_gt_scene(const RenderGtOptions& opt) {
 
   DatasetManifest manifest;
   manifest.generator = "pprnet render";
-  manifest.seed = opt.sensor.seed;
+  manifest.seed = opt.dataset_seed.value_or(opt.sensor.seed);
   json objs = json::array();
   for (size_t i = 0; i < objects.size(); ++i)
     objs.push_back({{"name", objects[i].dataset.name}, {"source", opt.objects[i].source}});

@@ -20,6 +20,7 @@
 #include "pprnet/render/sensor_model.h"
 #include "pprnet/sim/pile.h"
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -52,6 +53,10 @@ struct RenderGtOptions {
   /// (SileaneDataset::empty_depth_path). Its noise seed is derived from the
   /// sensor seed, distinct from every scene's. Ignored with Backdrop::kNone.
   bool empty_bin = true;
+  /// The seed recorded in the folder's manifest (appending needs the same);
+  /// unset: the sensor's seed. Set it to render scenes of one folder with
+  /// a noise seed each (the benchmark's renders).
+  std::optional<uint64_t> dataset_seed;
 };
 
 struct RenderGtReport {
