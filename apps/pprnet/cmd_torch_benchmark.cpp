@@ -19,7 +19,7 @@ struct Args {
   int seeds = 3;
   uint64_t first_seed = 1;
   double strict = 0.02;
-  bool no_icp = false, no_ppf = false, json = false, quiet = false;
+  bool no_icp = false, no_ppf = false, json = false, quiet = false, recomputed = false;
   int threads = 0;
 };
 
@@ -40,6 +40,7 @@ void run(const Args& a) {
   o.strict_factor = a.strict;
   o.icp = !a.no_icp;
   o.ppf = !a.no_ppf;
+  o.input_occlusion = !a.recomputed;
   o.threads = a.threads;
   o.progress = !a.quiet;
   std::stringstream ss(a.crops);
@@ -84,6 +85,8 @@ void setup(CLI::App& root) {
   cmd->add_option("--crops", a->crops, "Crops tried, comma-separated: empty-bin, bin-box, none")
       ->capture_default_str();
   cmd->add_option("--strict", a->strict, "Strict threshold / diameter")->capture_default_str();
+  cmd->add_flag("--recomputed-occlusion", a->recomputed,
+                "Instances to find by the occlusion rates of our renders, not the gt files' own");
   cmd->add_flag("--no-icp", a->no_icp, "Skip the runs with ICP");
   cmd->add_flag("--no-ppf", a->no_ppf, "Skip the PPF baseline");
   cmd->add_option("--threads", a->threads, "Torch threads (0: default)")->capture_default_str();

@@ -97,6 +97,7 @@ TEST(SileaneBenchmark, TableHasOurRowsBesideThePublishedFigures) {
     EXPECT_NE(t.find(fmt::format("{:.2f}", p.ap)), std::string::npos) << p.method;
   }
   EXPECT_NE(t.find("23.4 mm"), std::string::npos) << t;
+  EXPECT_NE(t.find("AP (0.02 d)"), std::string::npos) << t;
   const auto j = to_json(r);
   EXPECT_EQ(j["rows"][0]["ap"].get<double>(), 0.6543);
   EXPECT_EQ(j["published"].size(), published_sileane_bunny().size());
@@ -168,6 +169,11 @@ TEST(SileaneBenchmark, RunsOnGeneratedPilesAndReusesItsRenders) {
     EXPECT_GT(m.ms_per_scene, 0.0);
   }
   EXPECT_NEAR(r.strict_threshold, r.threshold * 0.2, 1e-12);
+  // Instances to find: by the input gt files' own occlusion rates (both seeds).
+  int to_find = 0;
+  for (const auto& name : ds.scene_names())
+    for (const auto& g : ds.read_ground_truth(name)) to_find += g.occlusion_rate <= 0.5;
+  EXPECT_EQ(r.to_find, 2 * to_find);
   EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "report.json"));
   EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / "table.md"));
   // The renders: both seeds of each pile, the backdrop's capture, distinct noise.

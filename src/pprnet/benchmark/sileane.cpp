@@ -8,6 +8,7 @@
 #include "pprnet/infer/predictor.h"
 #include "pprnet/io/camera_io.h"
 #include "pprnet/io/poseutils_io.h"
+#include "pprnet/io/scene_io.h"
 
 #include <fmt/format.h>
 
@@ -172,6 +173,7 @@ SileaneBenchmarkReport run_sileane_benchmark(const SileaneBenchmarkOptions& opt)
   SileaneBenchmarkReport rep;
   rep.model = opt.model;
   rep.seeds = opt.seeds;
+  rep.input_occlusion = opt.input_occlusion;
   const std::vector<std::string> prefixes = render_piles(opt, scenes_dir, &rep.piles);
   const PoseUtils pu = io::read_poseutils(opt.inputs.poseutils);
   rep.threshold = pu.distance_threshold;
@@ -189,7 +191,17 @@ SileaneBenchmarkReport run_sileane_benchmark(const SileaneBenchmarkOptions& opt)
   const std::string gt_dir = (fs::path(scenes_dir) / "gt").string();
   auto add_row = [&](const std::string& method, const std::string& crop, const std::string& dir,
                      double ms) {
-    const auto scenes = eval::load_scenes(gt_dir, dir);
+    auto scenes = eval::load_scenes(gt_dir, dir);
+    if (opt.input_occlusion)
+      for (auto& sc : scenes) {  // "s<SEED>_<pile>" → the pile's own gt file, same poses
+        const std::string pile = sc.name.substr(sc.name.find('_') + 1);
+        auto original = io::read_ground_truth(
+            (fs::path(opt.inputs.gt_dir) / (pile + ".json")).string());
+        PPRNET_CHECK(original.size() == sc.gt.size(),
+                     "benchmark sileane: {} has {} instances, its render {}", pile,
+                     original.size(), sc.gt.size());
+        sc.gt = std::move(original);
+      }
     MethodScore m = score_results(scenes, pu, rep.strict_threshold, prefixes);
     m.method = method;
     m.crop = crop;
@@ -256,11 +268,13 @@ SileaneBenchmarkReport run_sileane_benchmark(const SileaneBenchmarkOptions& opt)
 std::string format_table(const SileaneBenchmarkReport& r) {
   std::string s = fmt::format(
       "Siléane bunny piles: {} piles x {} noise seeds = {} scenes, {} instances to find "
-      "(occlusion <= 0.5); threshold {:.1f} mm (0.1 x diameter), strict {:.1f} mm\n"
+      "(occlusion <= 0.5, {}); threshold {:.1f} mm (0.1 x diameter), strict {:.1f} mm\n"
       "model: {}\n\n",
-      r.piles, r.seeds, r.scenes, r.to_find, r.threshold * 1000, r.strict_threshold * 1000,
-      r.model);
-  s += "| method | crop | AP (0.1 d) | per seed (mean ± sd) | AP (strict) | ms / scene |\n";
+      r.piles, r.seeds, r.scenes, r.to_find,
+      r.input_occlusion ? "the gt files' own occlusion rates" : "occlusion rates of our renders",
+      r.threshold * 1000, r.strict_threshold * 1000, r.model);
+  s += fmt::format("| method | crop | AP (0.1 d) | per seed (mean ± sd) | AP ({:.2g} d) | ms / scene |\n",
+                   r.threshold > 0 ? 0.1 * r.strict_threshold / r.threshold : 0.0);
   s += "|---|---|---|---|---|---|\n";
   for (const auto& m : r.rows)
     s += fmt::format("| {} (ours) | {} | **{:.3f}** | {:.3f} ± {:.3f} | {:.3f} | {:.0f} |\n",
@@ -304,6 +318,7 @@ nlohmann::json to_json(const SileaneBenchmarkReport& r) {
           {"threshold_m", r.threshold},
           {"strict_threshold_m", r.strict_threshold},
           {"protocol", "Siléane: occlusion <= 0.5, no result limit"},
+          {"occlusion_rates", r.input_occlusion ? "input gt files" : "recomputed by the render"},
           {"rows", rows},
           {"published", pub},
           {"wall_s", r.wall_s}};

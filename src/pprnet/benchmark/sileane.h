@@ -82,6 +82,11 @@ struct SileaneBenchmarkOptions {
   bool icp = true;  ///< also every crop with ICP
   bool ppf = true;  ///< the PPF baseline (plain and + ICP) with the first crop
   double strict_factor = 0.02;  ///< strict threshold / diameter (> 0)
+  /// Which instances are to be found (occlusion ≤ 0.5): by the occlusion
+  /// rates of the input gt files (Siléane's own, default: their protocol on
+  /// their ground truth) or by the rates our renderer recomputes (false;
+  /// ours run ≈ 0.05 lower, docs/rendering.md).
+  bool input_occlusion = true;
   infer::PredictOptions predict;
   int threads = 0;  ///< torch threads (0: LibTorch's default)
   bool progress = true;
@@ -103,6 +108,7 @@ struct SileaneBenchmarkReport {
   std::string model;
   int piles = 0, seeds = 0, scenes = 0;
   int to_find = 0;  ///< instances with occlusion ≤ 0.5, over every render
+  bool input_occlusion = true;  ///< rates of the input gt files (else recomputed)
   double threshold = 0, strict_threshold = 0;  ///< metres
   std::vector<MethodScore> rows;
   double wall_s = 0;
