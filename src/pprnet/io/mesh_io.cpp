@@ -4,6 +4,7 @@
 #include "pprnet/core/log.h"
 #include "pprnet/geometry/mesh_properties.h"
 #include "pprnet/io/json_io.h"
+#include "pprnet/io/mesh_formats.h"
 
 #include <assimp/config.h>
 #include <assimp/postprocess.h>
@@ -11,6 +12,9 @@
 #include <assimp/Importer.hpp>
 
 #include <array>
+#include <cctype>
+#include <limits>
+#include <sstream>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -63,6 +67,95 @@ void warn(MeshLoadReport& r, std::string message) {
 
 }  // namespace
 
+namespace {
+
+std::string lower_extension(const std::string& path) {
+  std::string ext = fs::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext;
+}
+
+void gather_node(const aiScene* scene, const aiNode* node, const aiMatrix4x4& parent, int depth,
+                 RawMesh& raw, const std::string& path) {
+  PPRNET_CHECK(depth < 1000, "mesh {}: node hierarchy deeper than 1000 levels", path);
+  const aiMatrix4x4 T = parent * node->mTransformation;
+  for (unsigned k = 0; k < node->mNumMeshes; ++k) {
+    PPRNET_CHECK(node->mMeshes[k] < scene->mNumMeshes, "mesh {}: a node refers to mesh {} of {}",
+                 path, node->mMeshes[k], scene->mNumMeshes);
+    const aiMesh* m = scene->mMeshes[node->mMeshes[k]];
+    PPRNET_CHECK(m && (m->mNumVertices == 0 || m->mVertices), "mesh {}: mesh {} has no vertices",
+                 path, node->mMeshes[k]);
+    const size_t off = raw.vertices.size();
+    PPRNET_CHECK(off + m->mNumVertices < static_cast<size_t>(std::numeric_limits<int>::max()),
+                 "mesh {}: too many vertices", path);
+    for (unsigned v = 0; v < m->mNumVertices; ++v) {
+      const aiVector3D p = T * m->mVertices[v];
+      raw.vertices.emplace_back(p.x, p.y, p.z);
+    }
+    std::vector<int> polygon;
+    for (unsigned f = 0; f < m->mNumFaces; ++f) {
+      const aiFace& face = m->mFaces[f];
+      polygon.clear();
+      for (unsigned i = 0; i < face.mNumIndices; ++i) {
+        PPRNET_CHECK(face.mIndices[i] < m->mNumVertices,
+                     "mesh {}: face {} of mesh {} refers to vertex {} of {}", path, f,
+                     node->mMeshes[k], face.mIndices[i], m->mNumVertices);
+        polygon.push_back(static_cast<int>(off + face.mIndices[i]));
+      }
+      add_polygon(raw, polygon);
+    }
+  }
+  for (unsigned c = 0; c < node->mNumChildren; ++c)
+    if (node->mChildren[c]) gather_node(scene, node->mChildren[c], T, depth + 1, raw, path);
+}
+
+// Formats pprnet does not read itself: Assimp's importer with its structure
+// validation and no post-processing (its post-processing steps crash on
+// malformed input); node transforms, triangulation and welding are done here.
+RawMesh read_with_assimp(const std::string& path) {
+  Assimp::Importer importer;
+  const aiScene* scene = importer.ReadFile(path, aiProcess_ValidateDataStructure);
+  PPRNET_CHECK(scene != nullptr, "mesh {}: cannot parse: {}", path, importer.GetErrorString());
+  RawMesh raw;
+  if (scene->mRootNode) {
+    gather_node(scene, scene->mRootNode, aiMatrix4x4(), 0, raw, path);
+  } else {
+    aiNode all;  // no hierarchy: every mesh once, untransformed
+    std::vector<unsigned> ids(scene->mNumMeshes);
+    for (unsigned k = 0; k < scene->mNumMeshes; ++k) ids[k] = k;
+    all.mNumMeshes = scene->mNumMeshes;
+    all.mMeshes = ids.data();
+    gather_node(scene, &all, aiMatrix4x4(), 0, raw, path);
+    all.mNumMeshes = 0;
+    all.mMeshes = nullptr;
+  }
+  return raw;
+}
+
+std::string read_mesh_bytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  PPRNET_CHECK(in.good(), "mesh {}: cannot open for reading", path);
+  std::ostringstream s;
+  s << in.rdbuf();
+  PPRNET_CHECK(!in.bad(), "mesh {}: read error", path);
+  return s.str();
+}
+
+bool own_format(const std::string& ext) { return ext == ".ply" || ext == ".obj" || ext == ".stl"; }
+
+RawMesh parse_own_format(const std::string& bytes, const std::string& ext,
+                         const std::string& where) {
+  if (ext == ".ply") return parse_ply_mesh(bytes, where);
+  if (ext == ".obj") return parse_obj_mesh(bytes, where);
+  if (ext == ".stl") return parse_stl_mesh(bytes, where);
+  fail("{}: unknown mesh format '{}'", where, ext);
+}
+
+TriangleMesh finish_mesh(RawMesh raw, const std::string& path, const MeshLoadOptions& options,
+                         MeshLoadReport& report, MeshLoadReport* report_out);
+
+}  // namespace
+
 TriangleMesh load_mesh(const std::string& path, const MeshLoadOptions& options,
                        MeshLoadReport* report_out) {
   MeshLoadReport report;
@@ -77,39 +170,44 @@ TriangleMesh load_mesh(const std::string& path, const MeshLoadOptions& options,
     PPRNET_CHECK(probe.peek() != std::ifstream::traits_type::eof(), "mesh {}: the file is empty",
                  path);
   }
+  const std::string ext = lower_extension(path);
+  RawMesh raw = own_format(ext) ? parse_own_format(read_mesh_bytes(path), ext, "mesh " + path)
+                                : read_with_assimp(path);
+  return finish_mesh(std::move(raw), path, options, report, report_out);
+}
 
-  Assimp::Importer importer;
-  importer.SetPropertyInteger(
-      AI_CONFIG_PP_RVC_FLAGS,
-      aiComponent_NORMALS | aiComponent_TANGENTS_AND_BITANGENTS | aiComponent_COLORS |
-          aiComponent_TEXCOORDS | aiComponent_BONEWEIGHTS | aiComponent_ANIMATIONS |
-          aiComponent_TEXTURES | aiComponent_LIGHTS | aiComponent_CAMERAS | aiComponent_MATERIALS);
-  const aiScene* scene =
-      importer.ReadFile(path, aiProcess_RemoveComponent | aiProcess_Triangulate |
-                                  aiProcess_PreTransformVertices | aiProcess_JoinIdenticalVertices);
-  PPRNET_CHECK(scene != nullptr, "mesh {}: cannot parse: {}", path, importer.GetErrorString());
+TriangleMesh load_mesh_from_memory(const std::string& bytes, const std::string& format,
+                                   const std::string& where, const MeshLoadOptions& options,
+                                   MeshLoadReport* report_out) {
+  MeshLoadReport report;
+  report.path = where;
+  report.scale_to_metres = unit_scale(options.units);
+  std::string ext = "." + format;
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  PPRNET_CHECK(own_format(ext), "mesh {}: format '{}' is not one of ply, obj, stl", where, format);
+  PPRNET_CHECK(!bytes.empty(), "mesh {}: the file is empty", where);
+  return finish_mesh(parse_own_format(bytes, ext, "mesh " + where), where, options, report,
+                     report_out);
+}
 
+namespace {
+
+TriangleMesh finish_mesh(RawMesh raw_in, const std::string& path, const MeshLoadOptions& options,
+                         MeshLoadReport& report, MeshLoadReport* report_out) {
+  report.ignored_primitives = raw_in.ignored_primitives;
   TriangleMesh raw;
-  for (unsigned mi = 0; mi < scene->mNumMeshes; ++mi) {
-    const aiMesh* m = scene->mMeshes[mi];
-    const int off = static_cast<int>(raw.vertices.size());
-    for (unsigned v = 0; v < m->mNumVertices; ++v) {
-      const aiVector3D& p = m->mVertices[v];
-      const Vec3 x(p.x, p.y, p.z);
-      PPRNET_CHECK(x.allFinite(), "mesh {}: vertex {} of mesh {} is not finite ({}, {}, {})", path,
-                   v, mi, x.x(), x.y(), x.z());
-      raw.vertices.push_back(x * report.scale_to_metres);
-    }
-    for (unsigned f = 0; f < m->mNumFaces; ++f) {
-      const aiFace& face = m->mFaces[f];
-      if (face.mNumIndices != 3) {
-        ++report.ignored_primitives;
-        continue;
-      }
-      raw.triangles.emplace_back(off + static_cast<int>(face.mIndices[0]),
-                                 off + static_cast<int>(face.mIndices[1]),
-                                 off + static_cast<int>(face.mIndices[2]));
-    }
+  raw.triangles = std::move(raw_in.triangles);
+  raw.vertices.reserve(raw_in.vertices.size());
+  for (size_t v = 0; v < raw_in.vertices.size(); ++v) {
+    const Vec3& x = raw_in.vertices[v];
+    PPRNET_CHECK(x.allFinite(), "mesh {}: vertex {} is not finite ({}, {}, {})", path, v, x.x(),
+                 x.y(), x.z());
+    const Vec3 m = x * report.scale_to_metres;
+    PPRNET_CHECK(m.cwiseAbs().maxCoeff() <= kMaxMeshCoordinate,
+                 "mesh {}: vertex {} ({:.6g}, {:.6g}, {:.6g}) is more than {:g} m from the origin "
+                 "(wrong units or a corrupt file)",
+                 path, v, x.x(), x.y(), x.z(), kMaxMeshCoordinate);
+    raw.vertices.push_back(m);
   }
   PPRNET_CHECK(!raw.triangles.empty(), "mesh {}: no triangles ({} vertices, {} points/lines)", path,
                raw.vertices.size(), report.ignored_primitives);
@@ -173,6 +271,8 @@ TriangleMesh load_mesh(const std::string& path, const MeshLoadOptions& options,
   if (report_out) *report_out = std::move(report);
   return mesh;
 }
+
+}  // namespace
 
 void write_mesh_ply(const std::string& path, const TriangleMesh& mesh,
                     const PlyWriteOptions& options) {

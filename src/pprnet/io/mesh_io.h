@@ -7,18 +7,22 @@
 //   if (!report.watertight) ...;            // also logged as a warning
 //   io::write_mesh_ply("part.ply", m);       // binary, metres, atomic
 //
-// Loading: Assimp with Triangulate, PreTransformVertices (all meshes of the
-// file, node transforms applied, joined into one) and JoinIdenticalVertices
-// after normals/texture coordinates/colours are dropped, so vertices are
-// welded by position; then exactly equal positions are welded across the
-// file's meshes, and unreferenced vertices dropped. Point and line
-// primitives are ignored. Vertices are converted to metres. Assimp (as
-// packaged) stores coordinates in single precision: loaded vertices carry
-// float round-off (~1e-7 relative) even from a double-precision file.
+// Loading: PLY, OBJ and STL with pprnet's own readers (io/mesh_formats.h:
+// every count checked against the file size, every face index against the
+// vertex count), anything else with Assimp's importer and its structure
+// validation (no Assimp post-processing: its steps crash on malformed input).
+// All meshes of the file are joined with their node transforms applied,
+// polygons triangulated; then exactly equal positions are welded across the
+// file, and unreferenced vertices dropped. Point and line primitives are
+// ignored. Vertices are converted to metres. The own readers keep the file's
+// precision; Assimp (as packaged) stores coordinates in single precision
+// (~1e-7 relative round-off).
 //
 // Errors (pprnet::Error naming the file): missing or unreadable file,
-// a file Assimp cannot parse, no triangles, a non-finite vertex, zero total
-// area (with the count of zero-area triangles). Warnings (spdlog and the
+// a file that cannot be parsed (with the line, element or record at fault),
+// a face index out of range, no triangles, a non-finite vertex, a vertex
+// farther than kMaxMeshCoordinate from the origin, zero total area (with the
+// count of zero-area triangles). Warnings (spdlog and the
 // report): open or non-manifold surface (edges not shared by exactly two
 // triangles), inconsistent winding, zero-area triangles, and a size that
 // looks like the wrong unit.
@@ -30,6 +34,10 @@
 #include <vector>
 
 namespace pprnet::io {
+
+/// Vertices farther than this (metres, any coordinate) are refused: no part is
+/// that large, and such values come from corrupt files or wrong units.
+constexpr double kMaxMeshCoordinate = 1e6;
 
 struct MeshLoadOptions {
   /// Unit of the file's coordinates: "m" or "mm" (converted to metres).
@@ -60,6 +68,12 @@ struct MeshLoadReport {
 /// pprnet::Error naming the file and the fault.
 TriangleMesh load_mesh(const std::string& path, const MeshLoadOptions& options = {},
                        MeshLoadReport* report = nullptr);
+
+/// The same from memory, for "ply", "obj" or "stl" bytes; `where` names the
+/// source in errors and in the report.
+TriangleMesh load_mesh_from_memory(const std::string& bytes, const std::string& format,
+                                   const std::string& where, const MeshLoadOptions& options = {},
+                                   MeshLoadReport* report = nullptr);
 
 /// Edge statistics of a mesh (fills the edge fields and `watertight` of
 /// `report`; other fields untouched).
