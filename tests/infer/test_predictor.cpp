@@ -423,5 +423,23 @@ TEST_F(InferTest, BadInputsAreErrorsOrEmptyResults) {
   EXPECT_THROW(p.predict_cloud(pc, ds.camera(), icp), Error);
 }
 
+// Hostile-input audit (issue 12 §1): one point at x = -1.7e38 m (a finite
+// float) ended in a stack trace from three_interpolate; such points are
+// dropped and counted with the non-finite ones.
+TEST_F(InferTest, FarPointsAreDroppedNotFedToTheNetwork) {
+  const Predictor p(model_);
+  const data::SileaneDataset ds(data_);
+  cloud::PointCloud pc;
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<float> u(-0.1f, 0.1f);
+  for (int i = 0; i < 200; ++i) pc.points.emplace_back(u(rng), u(rng), 1.2f + u(rng));
+  pc.points[5].x() = -1.7e38f;
+  pc.points[9].z() = 2e4f;
+  const auto r = p.predict_cloud(pc, ds.camera(), permissive());
+  EXPECT_EQ(r.dropped_non_finite, 2);
+  EXPECT_EQ(r.cloud_points, 198);
+  for (const auto& q : r.points) EXPECT_LE(q.cwiseAbs().maxCoeff(), cloud::kMaxPointCoordinate);
+}
+
 }  // namespace
 }  // namespace pprnet::infer

@@ -160,7 +160,8 @@ size_t remove_non_finite(PointCloud& cloud) {
   size_t w = 0;
   const bool has_pixels = cloud.pixel.size() == cloud.points.size();
   for (size_t i = 0; i < cloud.points.size(); ++i) {
-    if (!cloud.points[i].allFinite()) continue;
+    const Vec3f& p = cloud.points[i];
+    if (!p.allFinite() || p.cwiseAbs().maxCoeff() > kMaxPointCoordinate) continue;
     cloud.points[w] = cloud.points[i];
     if (has_pixels) cloud.pixel[w] = cloud.pixel[i];
     ++w;

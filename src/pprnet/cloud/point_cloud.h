@@ -101,7 +101,13 @@ PointCloud depth_to_cloud(const DepthImage& depth, const Camera& cam, const Crop
                           const Image16* segmentation = nullptr, double min_depth = 0,
                           double max_depth = 0);
 
-/// Drops non-finite points (NaN/Inf); returns how many were dropped.
+/// Points with a coordinate beyond this (metres, camera frame) are treated as
+/// invalid: no sensor sees that far, and such values (up to ±3.4e38 from a
+/// corrupt file) overflow the network's millimetre arithmetic.
+constexpr float kMaxPointCoordinate = 1e4f;
+
+/// Drops non-finite points (NaN/Inf) and points with |coordinate| >
+/// kMaxPointCoordinate; returns how many were dropped.
 size_t remove_non_finite(PointCloud& cloud);
 
 /// Indices of `n` points chosen from `num` points:

@@ -193,7 +193,7 @@ struct PredictResult {
   std::vector<Vec3f> points;
   std::vector<int32_t> point_detection;
   int64_t cloud_points = 0;        ///< points after cropping, before resampling
-  int64_t dropped_non_finite = 0;  ///< NaN/Inf points dropped from the input
+  int64_t dropped_non_finite = 0;  ///< NaN/Inf (or beyond cloud::kMaxPointCoordinate) points dropped
   Camera camera;                   ///< the camera of the scene
   PredictTimings timings;
 };

@@ -3,6 +3,7 @@
 #include "pprnet/core/error.h"
 
 #include <algorithm>
+#include <charconv>
 #include <cctype>
 #include <cstdint>
 #include <cstring>
@@ -90,6 +91,18 @@ double decode(const char* p, const ScalarType& t, bool big_endian) {
   }
 }
 
+/// A whole-token integer (nothing trailing).
+int64_t strict_int(const std::string& tok, const std::string& where, size_t line) {
+  int64_t v = 0;
+  const char* b = tok.data();
+  const char* e = b + tok.size();
+  if (b != e && *b == '+') ++b;
+  const auto r = std::from_chars(b, e, v);
+  PPRNET_CHECK(r.ec == std::errc() && r.ptr == e && b != e,
+               "{}: header line {}: bad integer '{}'", where, line, tok);
+  return v;
+}
+
 /// Splits the header (up to and including the `end` line) from the body.
 size_t header_end(const std::string& bytes, const std::string& end_token, const std::string& where,
                   std::vector<std::string>& lines) {
@@ -142,12 +155,14 @@ std::vector<Vec3f> parse_ply_points(const std::string& bytes, const std::string&
       PPRNET_CHECK(w.size() == 3, "{}: header line {}: bad element line", where, i + 1);
       Element e;
       e.name = w[1];
-      try {
-        e.count = std::stoll(w[2]);
-      } catch (const std::exception&) {
-        fail("{}: header line {}: bad element count '{}'", where, i + 1, w[2]);
-      }
+      e.count = strict_int(w[2], where, i + 1);
       PPRNET_CHECK(e.count >= 0, "{}: header line {}: negative element count", where, i + 1);
+      // Every record takes at least one byte: a larger count is a corrupt
+      // header (checked here, before anything is skipped or allocated).
+      PPRNET_CHECK(static_cast<uint64_t>(e.count) <= bytes.size(),
+                   "{}: header line {}: element '{}' declares {} records, more than the file's {} "
+                   "bytes can hold",
+                   where, i + 1, e.name, e.count, bytes.size());
       elements.push_back(e);
     } else if (w[0] == "property") {
       PPRNET_CHECK(!elements.empty(), "{}: header line {}: property before any element", where,
@@ -183,12 +198,18 @@ std::vector<Vec3f> parse_ply_points(const std::string& bytes, const std::string&
                  elements[e].name);
 
   std::vector<Vec3f> out;
-  out.reserve(static_cast<size_t>(v.count));
   if (format == kAscii) {
+    // One line per record: counts were bounded by the file size above.
     std::istringstream s(bytes.substr(body));
     std::string line;
     for (size_t e = 0; e < vi; ++e)
-      for (int64_t k = 0; k < elements[e].count; ++k) std::getline(s, line);
+      for (int64_t k = 0; k < elements[e].count; ++k)
+        PPRNET_CHECK(static_cast<bool>(std::getline(s, line)),
+                     "{}: element '{}' record {} missing (file ends)", where, elements[e].name, k);
+    PPRNET_CHECK(static_cast<uint64_t>(v.count) <= (bytes.size() - body) / 2 + 1,
+                 "{}: {} vertices declared, more than the {} bytes of data can hold", where,
+                 v.count, bytes.size() - body);
+    out.reserve(static_cast<size_t>(v.count));
     for (int64_t k = 0; k < v.count; ++k) {
       PPRNET_CHECK(static_cast<bool>(std::getline(s, line)), "{}: vertex {} missing (file ends)",
                    where, k);
@@ -196,18 +217,28 @@ std::vector<Vec3f> parse_ply_points(const std::string& bytes, const std::string&
       PPRNET_CHECK(w.size() >= v.props.size(), "{}: vertex {} has {} values, expected {}", where, k,
                    w.size(), v.props.size());
       Vec3f p;
-      try {
-        p = Vec3f(std::stof(w[ix]), std::stof(w[iy]), std::stof(w[iz]));
-      } catch (const std::exception&) {
-        fail("{}: vertex {}: bad number in '{}'", where, k, line);
+      for (int a = 0; a < 3; ++a) {
+        const std::string& tok = w[a == 0 ? ix : a == 1 ? iy : iz];
+        char* end = nullptr;
+        const double d = std::strtod(tok.c_str(), &end);  // accepts nan / inf
+        PPRNET_CHECK(end != tok.c_str() && *end == '\0', "{}: vertex {}: bad number '{}'", where,
+                     k, tok);
+        p[a] = static_cast<float>(d);
       }
       out.push_back(p);
     }
   } else {
+    // Sizes in bytes, each step checked against what is left of the file
+    // (no products that could wrap).
     size_t pos = body;
     for (size_t e = 0; e < vi; ++e) {
       size_t rec = 0;
       for (const auto& pr : elements[e].props) rec += pr.second.size;
+      if (rec == 0 || elements[e].count == 0) continue;
+      const size_t left = bytes.size() - pos;
+      PPRNET_CHECK(static_cast<uint64_t>(elements[e].count) <= left / rec,
+                   "{}: truncated: element '{}' needs {} records of {} bytes, {} bytes are left",
+                   where, elements[e].name, elements[e].count, rec, left);
       pos += rec * static_cast<size_t>(elements[e].count);
     }
     std::vector<size_t> offset(v.props.size());
@@ -216,9 +247,11 @@ std::vector<Vec3f> parse_ply_points(const std::string& bytes, const std::string&
       offset[k] = rec;
       rec += v.props[k].second.size;
     }
-    PPRNET_CHECK(pos + rec * static_cast<size_t>(v.count) <= bytes.size(),
-                 "{}: truncated: {} vertices need {} bytes of data, the file has {}", where,
-                 v.count, rec * v.count, bytes.size() > pos ? bytes.size() - pos : 0);
+    const size_t left = bytes.size() - pos;
+    PPRNET_CHECK(static_cast<uint64_t>(v.count) <= left / rec,
+                 "{}: truncated: {} vertices of {} bytes need more than the {} bytes left", where,
+                 v.count, rec, left);
+    out.reserve(static_cast<size_t>(v.count));
     const bool be = format == kBE;
     for (int64_t k = 0; k < v.count; ++k) {
       const char* r = bytes.data() + pos + rec * static_cast<size_t>(k);
@@ -244,20 +277,20 @@ std::vector<Vec3f> parse_pcd_points(const std::string& bytes, const std::string&
     const std::string& k = w[0];
     auto ints = [&](std::vector<int>& dst) {
       for (size_t j = 1; j < w.size(); ++j) {
-        try {
-          dst.push_back(std::stoi(w[j]));
-        } catch (const std::exception&) {
-          fail("{}: header line {}: bad number '{}'", where, i + 1, w[j]);
-        }
+        const int64_t v = strict_int(w[j], where, i + 1);
+        PPRNET_CHECK(v >= 0 && v <= (1 << 20), "{}: header line {}: '{}' out of range", where,
+                     i + 1, w[j]);
+        dst.push_back(static_cast<int>(v));
       }
     };
     auto one = [&]() -> int64_t {
       PPRNET_CHECK(w.size() == 2, "{}: header line {}: expected one value", where, i + 1);
-      try {
-        return std::stoll(w[1]);
-      } catch (const std::exception&) {
-        fail("{}: header line {}: bad number '{}'", where, i + 1, w[1]);
-      }
+      const int64_t v = strict_int(w[1], where, i + 1);
+      // Every point takes at least one byte of the file.
+      PPRNET_CHECK(v >= 0 && static_cast<uint64_t>(v) <= bytes.size(),
+                   "{}: header line {}: {} {} is negative or more than the file's {} bytes hold",
+                   where, i + 1, k, v, bytes.size());
+      return v;
     };
     if (k == "FIELDS" || k == "COLUMNS")
       fields.assign(w.begin() + 1, w.end());
@@ -283,8 +316,11 @@ std::vector<Vec3f> parse_pcd_points(const std::string& bytes, const std::string&
   if (types.empty()) types.assign(nf, 'F');
   PPRNET_CHECK(sizes.size() == nf && types.size() == nf && counts.size() == nf,
                "{}: FIELDS, SIZE, TYPE and COUNT have different lengths", where);
-  const int64_t n = points >= 0 ? points : width * height;
-  PPRNET_CHECK(n >= 0, "{}: no WIDTH/HEIGHT or POINTS", where);
+  PPRNET_CHECK(points >= 0 || width >= 0, "{}: no WIDTH/HEIGHT or POINTS", where);
+  const int64_t n = points >= 0 ? points : width * height;  // both ≤ file size: no overflow
+  PPRNET_CHECK(static_cast<uint64_t>(n) <= bytes.size(),
+               "{}: {} points declared, more than the file's {} bytes hold", where, n,
+               bytes.size());
   int col[3] = {-1, -1, -1};
   std::vector<size_t> offset(nf);
   std::vector<size_t> value_index(nf);
@@ -307,8 +343,11 @@ std::vector<Vec3f> parse_pcd_points(const std::string& bytes, const std::string&
     return ScalarType{sizes[f], types[f] == 'F' ? 'f' : types[f] == 'I' ? 'i' : 'u'};
   };
   std::vector<Vec3f> out;
-  out.reserve(static_cast<size_t>(n));
   if (data == "ascii") {
+    PPRNET_CHECK(static_cast<uint64_t>(n) <= (bytes.size() - body) / 2 + 1,
+                 "{}: {} points declared, more than the {} bytes of data can hold", where, n,
+                 bytes.size() - body);
+    out.reserve(static_cast<size_t>(n));
     std::istringstream s(bytes.substr(body));
     std::string line;
     for (int64_t k = 0; k < n;) {
@@ -330,9 +369,10 @@ std::vector<Vec3f> parse_pcd_points(const std::string& bytes, const std::string&
       ++k;
     }
   } else if (data == "binary") {
-    PPRNET_CHECK(body + rec * static_cast<size_t>(n) <= bytes.size(),
-                 "{}: truncated: {} points need {} bytes of data, the file has {}", where, n,
-                 rec * n, bytes.size() - body);
+    PPRNET_CHECK(rec > 0 && static_cast<uint64_t>(n) <= (bytes.size() - body) / rec,
+                 "{}: truncated: {} points of {} bytes need more than the {} bytes of data", where,
+                 n, rec, bytes.size() - body);
+    out.reserve(static_cast<size_t>(n));
     for (int64_t k = 0; k < n; ++k) {
       const char* r = bytes.data() + body + rec * static_cast<size_t>(k);
       out.emplace_back(static_cast<float>(decode(r + offset[col[0]], st(col[0]), false)),

@@ -173,7 +173,9 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
   options.validate();
   auto t0 = Clock::now();
   const size_t dropped = cloud::remove_non_finite(pc);
-  if (dropped > 0) log::warn("dropped {} non-finite (NaN/Inf) points of the input cloud", dropped);
+  if (dropped > 0) log::warn("dropped {} points of the input cloud that are non-finite (NaN/Inf) or farther "
+              "than {:g} m",
+              dropped, cloud::kMaxPointCoordinate);
   const int64_t n =
       options.num_points > 0 ? options.num_points : static_cast<int64_t>(impl_->config.npoints);
   std::vector<float> xyz;

@@ -84,8 +84,8 @@ class Predictor {
   PredictResult predict_depth(const DepthImage& depth, const Camera& camera,
                               const PredictOptions& options, const cloud::CropOptions& crop = {},
                               const Image16* segmentation = nullptr) const;
-  /// A camera-frame point cloud (metres). Non-finite points are dropped and
-  /// counted (PredictResult::dropped_non_finite, and a warning). `camera`
+  /// A camera-frame point cloud (metres). Non-finite points and points
+  /// beyond cloud::kMaxPointCoordinate are dropped and counted (PredictResult::dropped_non_finite, and a warning). `camera`
   /// gives T_world_cam (identity: world = camera frame) and the overlay's
   /// projection.
   PredictResult predict_cloud(cloud::PointCloud cloud, const Camera& camera,
