@@ -76,7 +76,7 @@ void run_predict(PredictCli& c) {
   if (!c.depth.empty()) {
     PPRNET_CHECK(!c.camera.empty(), "--depth needs --camera camera_params.txt");
     const Camera cam = io::read_camera_params(c.camera);
-    const Image16 raw = io::read_png16(c.depth);
+    const Image16 raw = io::read_png16(c.depth, cam.width, cam.height);
     PPRNET_CHECK(raw.width == cam.width && raw.height == cam.height,
                  "depth image {} is {}x{} but camera {} says {}x{}", c.depth, raw.width, raw.height,
                  c.camera, cam.width, cam.height);
@@ -92,7 +92,7 @@ void run_predict(PredictCli& c) {
       case cloud::CropKind::None: break;
       case cloud::CropKind::OracleSegmentation:
         PPRNET_CHECK(!c.seg.empty(), "--crop oracle-segmentation needs --seg PNG");
-        seg = io::read_png16(c.seg);
+        seg = io::read_png16(c.seg, cam.width, cam.height);
         crop.mode = cloud::CropOptions::Mode::Segmentation;
         break;
       case cloud::CropKind::EmptyBin:

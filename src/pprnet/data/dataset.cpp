@@ -451,14 +451,14 @@ std::optional<DepthImage> SileaneDataset::read_empty_depth(const std::string& sc
                                                            bool ideal) const {
   const std::string p = empty_depth_path(scene, ideal);
   if (p.empty()) return std::nullopt;
-  const Image16 img = io::read_png16(p);
+  const Image16 img = io::read_png16(p, camera_.width, camera_.height);
   check_image_size(img, camera_, p);
   return io::decode_depth_image(img, camera_.clip_start, camera_.clip_end);
 }
 
 Image16 SileaneDataset::read_depth_raw(const std::string& scene) const {
   const std::string p = depth_path(scene);
-  Image16 img = io::read_png16(p);
+  Image16 img = io::read_png16(p, camera_.width, camera_.height);
   check_image_size(img, camera_, p);
   return img;
 }
@@ -469,14 +469,14 @@ DepthImage SileaneDataset::read_depth(const std::string& scene) const {
 
 DepthImage SileaneDataset::read_depth_gt(const std::string& scene) const {
   const std::string p = depth_gt_path(scene);
-  Image16 img = io::read_png16(p);
+  Image16 img = io::read_png16(p, camera_.width, camera_.height);
   check_image_size(img, camera_, p);
   return io::decode_depth_image(img, camera_.clip_start, camera_.clip_end);
 }
 
 Image16 SileaneDataset::read_segmentation(const std::string& scene) const {
   const std::string p = segmentation_path(scene);
-  Image16 img = io::read_png16(p);
+  Image16 img = io::read_png16(p, camera_.width, camera_.height);
   check_image_size(img, camera_, p);
   return img;
 }

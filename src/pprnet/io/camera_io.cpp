@@ -2,6 +2,7 @@
 
 #include "pprnet/core/error.h"
 #include "pprnet/io/json_io.h"
+#include "pprnet/io/png_io.h"
 
 #include <fmt/format.h>
 
@@ -19,15 +20,30 @@ namespace pprnet {
 void Camera::validate(const std::string& where) const {
   PPRNET_CHECK(width > 0 && height > 0, "{}: image size {}x{} must be positive", where, width,
                height);
+  PPRNET_CHECK(width <= kMaxImageSide && height <= kMaxImageSide &&
+                   static_cast<int64_t>(width) * height <= kMaxImagePixels,
+               "{}: image size {}x{} exceeds the limit ({} pixels a side, {} in all)", where, width,
+               height, kMaxImageSide, kMaxImagePixels);
   PPRNET_CHECK(std::isfinite(fu) && std::isfinite(fv) && fu > 0 && fv > 0,
                "{}: focal lengths fu={} fv={} must be positive", where, fu, fv);
+  PPRNET_CHECK(fu >= kMinFocal && fu <= kMaxFocal && fv >= kMinFocal && fv <= kMaxFocal,
+               "{}: focal lengths fu={} fv={} outside [{:g}, {:g}] pixels", where, fu, fv,
+               kMinFocal, kMaxFocal);
   PPRNET_CHECK(std::isfinite(cu) && std::isfinite(cv), "{}: principal point cu={} cv={} not finite",
                where, cu, cv);
+  PPRNET_CHECK(std::abs(cu) <= kMaxPrincipalPoint && std::abs(cv) <= kMaxPrincipalPoint,
+               "{}: principal point cu={} cv={} beyond ±{:g} pixels", where, cu, cv,
+               kMaxPrincipalPoint);
   PPRNET_CHECK(std::isfinite(clip_start) && std::isfinite(clip_end) && clip_start > 0 &&
                    clip_start < clip_end,
                "{}: clip range [{}, {}] must satisfy 0 < clip_start < clip_end", where, clip_start,
                clip_end);
+  PPRNET_CHECK(clip_end <= kMaxCameraDistance, "{}: clip_end {} beyond {:g} m", where, clip_end,
+               kMaxCameraDistance);
   PPRNET_CHECK(T_world_cam.t.allFinite(), "{}: camera location not finite", where);
+  PPRNET_CHECK(T_world_cam.t.cwiseAbs().maxCoeff() <= kMaxCameraDistance,
+               "{}: camera location ({}, {}, {}) beyond {:g} m", where, T_world_cam.t.x(),
+               T_world_cam.t.y(), T_world_cam.t.z(), kMaxCameraDistance);
   PPRNET_CHECK(is_rotation(T_world_cam.R, 1e-6), "{}: camera rotation is not a rotation", where);
 }
 
@@ -48,13 +64,26 @@ Camera default_camera() {
 namespace io {
 namespace {
 
+// What the messages show of a token: printable ASCII, at most 40 characters.
+std::string shown(const std::string& tok) {
+  std::string s = tok.substr(0, 40);
+  for (char& c : s)
+    if (static_cast<unsigned char>(c) < 0x20 || static_cast<unsigned char>(c) >= 0x7f) c = '?';
+  return s;
+}
+
+// A whole-token decimal number: digits, sign, point and exponent only
+// (no hex, no "inf"/"nan", nothing trailing — an embedded NUL included).
 double parse_number(const std::string& tok, const std::string& where, const std::string& key) {
+  const bool chars_ok = !tok.empty() && tok.size() <= 64 &&
+                        tok.find_first_not_of("0123456789+-.eE") == std::string::npos;
   const char* s = tok.c_str();
   char* end = nullptr;
   errno = 0;
-  const double v = std::strtod(s, &end);
-  PPRNET_CHECK(end != s && *end == '\0', "{}: key \"{}\": \"{}\" is not a number", where, key, tok);
-  PPRNET_CHECK(std::isfinite(v), "{}: key \"{}\": value {} is not finite", where, key, tok);
+  const double v = chars_ok ? std::strtod(s, &end) : 0.0;
+  PPRNET_CHECK(chars_ok && end == s + tok.size(), "{}: key \"{}\": \"{}\" is not a number",
+               where, key, shown(tok));
+  PPRNET_CHECK(std::isfinite(v), "{}: key \"{}\": value {} is not finite", where, key, shown(tok));
   return v;
 }
 
@@ -68,13 +97,18 @@ Camera parse_camera_params(const std::string& text, const std::string& where) {
   while (std::getline(in, line)) {
     ++lineno;
     if (!line.empty() && line.back() == '\r') line.pop_back();
+    for (const char ch : line)
+      PPRNET_CHECK(ch == '\t' || static_cast<unsigned char>(ch) >= 0x20,
+                   "{}: line {}: control character 0x{:02x} (not a text file?)", where, lineno,
+                   static_cast<unsigned>(static_cast<unsigned char>(ch)));
     std::istringstream ls(line);
     std::string key;
     if (!(ls >> key) || key[0] == '#') continue;
     std::vector<std::string> vals;
     std::string tok;
     while (ls >> tok) vals.push_back(tok);
-    PPRNET_CHECK(!fields.count(key), "{}: line {}: key \"{}\" given twice", where, lineno, key);
+    PPRNET_CHECK(!fields.count(key), "{}: line {}: key \"{}\" given twice", where, lineno,
+                 shown(key));
     fields[key] = std::move(vals);
   }
   auto get = [&](const std::string& key, size_t n) {

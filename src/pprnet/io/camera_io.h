@@ -38,6 +38,12 @@
 
 namespace pprnet {
 
+/// Sanity ranges of Camera::validate (values outside come from corrupt files
+/// and overflow single-precision arithmetic downstream).
+constexpr double kMinFocal = 1e-3, kMaxFocal = 1e7;  ///< pixels
+constexpr double kMaxPrincipalPoint = 1e6;           ///< |cu|, |cv|, pixels
+constexpr double kMaxCameraDistance = 1e4;           ///< clip_end, |location|, metres
+
 struct Camera {
   int width = 506;                    ///< pixels
   int height = 474;                   ///< pixels
@@ -58,8 +64,10 @@ struct Camera {
   /// Direction (camera frame, not normalised, z = 1) of the ray through (u, v).
   Vec3 ray_direction(double u, double v) const { return {(u - cu) / fu, (v - cv) / fv, 1.0}; }
   /// Throws pprnet::Error naming `where` when a field is out of range
-  /// (size ≤ 0, focal ≤ 0, non-finite, clip_start ≤ 0 or ≥ clip_end,
-  /// rotation not orthonormal).
+  /// (size ≤ 0 or beyond kMaxImageSide / kMaxImagePixels, focal outside
+  /// [kMinFocal, kMaxFocal], |principal point| > kMaxPrincipalPoint,
+  /// non-finite, clip_start ≤ 0 or ≥ clip_end, clip_end or |location| beyond
+  /// kMaxCameraDistance, rotation not orthonormal).
   void validate(const std::string& where) const;
 };
 
@@ -75,7 +83,8 @@ Camera default_camera();
 namespace io {
 
 /// Reads camera_params.txt; throws pprnet::Error naming the file and the key
-/// (file missing, missing key, bad or non-finite number, wrong value count,
+/// (file missing, missing key, bad or non-finite number — numbers are whole
+/// decimal tokens, nothing trailing —, a control character, wrong value count,
 /// invalid camera per Camera::validate). The quaternion is normalised.
 Camera read_camera_params(const std::string& path);
 /// Parses the text of a camera_params.txt; `where` names it in errors.

@@ -57,6 +57,7 @@ enum class Want { kGray16, kRgb8, kRgba8 };
 // Decoded pixels land in `out` (resized here). Returns false with
 // st->message set on a libpng error.
 struct Decoded {
+  int expect_width = 0, expect_height = 0;  // input: 0 = any
   int width = 0, height = 0;
   int channels = 0;  // of the output
   bool format_ok = true;
@@ -89,6 +90,42 @@ bool decode(const std::vector<uint8_t>& buf, Want want, std::vector<uint16_t>* o
   const png_uint_32 h = png_get_image_height(png, info);
   const int bit_depth = png_get_bit_depth(png, info);
   const int color = png_get_color_type(png, info);
+  // Sizes are checked before anything is allocated: a tiny file may declare
+  // a 65535 × 65535 image.
+  if (w > static_cast<png_uint_32>(kMaxImageSide) || h > static_cast<png_uint_32>(kMaxImageSide) ||
+      static_cast<int64_t>(w) * h > kMaxImagePixels) {
+    std::snprintf(st->message, sizeof(st->message),
+                  "declared size %ux%u exceeds the limit (%d pixels a side, %lld in all)",
+                  static_cast<unsigned>(w), static_cast<unsigned>(h), kMaxImageSide,
+                  static_cast<long long>(kMaxImagePixels));
+    png_destroy_read_struct(&png, &info, nullptr);
+    delete rows;
+    return false;
+  }
+  if ((d->expect_width > 0 && static_cast<int>(w) != d->expect_width) ||
+      (d->expect_height > 0 && static_cast<int>(h) != d->expect_height)) {
+    std::snprintf(st->message, sizeof(st->message), "the image is %ux%u, expected %dx%d",
+                  static_cast<unsigned>(w), static_cast<unsigned>(h), d->expect_width,
+                  d->expect_height);
+    png_destroy_read_struct(&png, &info, nullptr);
+    delete rows;
+    return false;
+  }
+  {
+    // Raw (filtered) image bytes vs what deflate could expand the file to.
+    const int channels = png_get_channels(png, info);
+    const double raw_bytes = static_cast<double>(h) *
+                             (1.0 + std::ceil(static_cast<double>(w) * channels * bit_depth / 8.0));
+    if (raw_bytes > 1100.0 * static_cast<double>(buf.size()) + 4096.0) {
+      std::snprintf(st->message, sizeof(st->message),
+                    "the file (%zu bytes) is too small to hold its declared %ux%u image "
+                    "(truncated or corrupt)",
+                    buf.size(), static_cast<unsigned>(w), static_cast<unsigned>(h));
+      png_destroy_read_struct(&png, &info, nullptr);
+      delete rows;
+      return false;
+    }
+  }
   d->width = static_cast<int>(w);
   d->height = static_cast<int>(h);
   if (want == Want::kGray16) {
@@ -208,11 +245,13 @@ void check_size(const std::string& path, int w, int h, int c, size_t n, int want
 
 }  // namespace
 
-Image16 read_png16(const std::string& path) {
+Image16 read_png16(const std::string& path, int expected_width, int expected_height) {
   const std::vector<uint8_t> buf = read_whole_file(path);
   Image16 img;
   std::vector<uint8_t> scratch;
   Decoded d;
+  d.expect_width = expected_width;
+  d.expect_height = expected_height;
   PngErrorState st;
   if (!decode(buf, Want::kGray16, &img.data, &scratch, &d, &st)) {
     fail("{}: cannot read PNG: {}", path, st.message);

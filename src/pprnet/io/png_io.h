@@ -49,10 +49,20 @@ using DepthImage = Image<float>;   ///< 1 channel: depth z in metres, 0 = no dep
 /// The 16-bit value meaning "no depth".
 constexpr uint16_t kNoDepth16 = 65535;
 
+/// Limits on images read from files and on camera sizes, checked before any
+/// pixel memory is allocated: at most kMaxImageSide pixels a side and
+/// kMaxImagePixels in all (64 Mpx: 8192 × 8192, far above depth sensors).
+constexpr int kMaxImageSide = 32768;
+constexpr int64_t kMaxImagePixels = int64_t(1) << 26;
+
 namespace io {
 
-/// Reads a 16-bit (or 8-bit, widened) grayscale PNG.
-Image16 read_png16(const std::string& path);
+/// Reads a 16-bit (or 8-bit, widened) grayscale PNG. With expected_width /
+/// expected_height > 0 (e.g. the camera's), another size is an error raised
+/// from the PNG header, before the pixels are allocated or decoded. Sizes
+/// beyond kMaxImageSide / kMaxImagePixels, or that the file's compressed data
+/// could not hold (deflate expands at most ~1032:1), are errors too.
+Image16 read_png16(const std::string& path, int expected_width = 0, int expected_height = 0);
 /// Writes a 1-channel 16-bit grayscale PNG (atomic). Throws if channels != 1.
 void write_png16(const std::string& path, const Image16& img);
 /// Writes a 3-channel 8-bit RGB PNG (atomic). Throws if channels != 3.
