@@ -28,6 +28,8 @@ json read_json_file(const std::string& path) {
     return json::parse(ss.str());
   } catch (const json::parse_error& e) {
     fail("{}: malformed JSON at byte {}: {}", path, e.byte, e.what());
+  } catch (const json::exception& e) {  // e.g. out_of_range 406: a number like 1e309
+    fail("{}: malformed JSON: {}", path, e.what());
   }
 }
 
@@ -71,6 +73,20 @@ void write_json_file(const std::string& path, const json& j, int indent) {
   write_file_atomic(path, j.dump(indent) + "\n");
 }
 
+std::string describe(const json& j) {
+  if (j.is_array()) return fmt::format("a list of {}", j.size());
+  if (j.is_object()) return fmt::format("an object with {} fields", j.size());
+  if (j.is_string()) {
+    const auto& s = j.get_ref<const std::string&>();
+    std::string out = s.substr(0, 40);
+    for (char& c : out)
+      if (static_cast<unsigned char>(c) < 0x20 || c == '"' || c == '\\') c = '?';
+    return "\"" + out + (s.size() > 40 ? "...\"" : "\"");
+  }
+  if (j.is_binary()) return "binary data";
+  return j.dump();  // number, boolean, null
+}
+
 const json& field(const json& j, const char* key, const std::string& where) {
   PPRNET_CHECK(j.is_object(), "{}: expected a JSON object", where);
   const auto it = j.find(key);
@@ -79,7 +95,7 @@ const json& field(const json& j, const char* key, const std::string& where) {
 }
 
 double get_number(const json& j, const std::string& where) {
-  PPRNET_CHECK(j.is_number(), "{}: expected a number, got {}", where, j.dump());
+  PPRNET_CHECK(j.is_number(), "{}: expected a number, got {}", where, describe(j));
   const double v = j.get<double>();
   PPRNET_CHECK(std::isfinite(v), "{}: non-finite number", where);
   return v;

@@ -10,13 +10,20 @@
 namespace pprnet::io {
 
 /// Reads and parses a JSON file; throws pprnet::Error naming the file and,
-/// for a parse error, the byte position.
+/// for a parse error, the byte position (also for numbers out of double
+/// range such as 1e309).
 nlohmann::json read_json_file(const std::string& path);
 /// Writes `content` to `path` atomically (temporary file in the same folder,
 /// fsync, rename): a reader never sees a half-written file.
 void write_file_atomic(const std::string& path, const std::string& content);
 /// write_file_atomic of j.dump(indent).
 void write_json_file(const std::string& path, const nlohmann::json& j, int indent = 2);
+
+/// A short description of a value for error messages: numbers, booleans and
+/// null as written, strings quoted and cut to 40 characters, lists and
+/// objects by kind and size (never a full dump: a hostile file may nest
+/// deeply enough to overflow a recursive dump).
+std::string describe(const nlohmann::json& j);
 
 /// Field access with errors that name `where` (file / entry) and the field.
 const nlohmann::json& field(const nlohmann::json& j, const char* key, const std::string& where);

@@ -25,7 +25,7 @@ ObjectDescription object_from_json(const json& j, const std::string& base_dir,
   if (j.contains("class_id")) {
     const json& c = j["class_id"];
     PPRNET_CHECK(c.is_number_integer() && c.get<long long>() >= 0 && c.get<long long>() < 1 << 20,
-                 "{}: \"class_id\" must be a non-negative integer (got {})", where, c.dump());
+                 "{}: \"class_id\" must be a non-negative integer (got {})", where, describe(c));
     d.class_id = c.get<int>();
   }
   const json& mesh = field(j, "mesh", where);

@@ -32,11 +32,11 @@ Pose read_pose(const json& e, const std::string& w) {
 }
 
 int read_int(const json& j, const std::string& w) {
-  PPRNET_CHECK(j.is_number(), "{}: expected an integer, got {}", w, j.dump());
+  PPRNET_CHECK(j.is_number(), "{}: expected an integer, got {}", w, describe(j));
   const double v = j.get<double>();
   PPRNET_CHECK(
       std::isfinite(v) && v == std::floor(v) && std::abs(v) <= std::numeric_limits<int>::max(),
-      "{}: expected an integer, got {}", w, j.dump());
+      "{}: expected an integer, got {}", w, describe(j));
   return static_cast<int>(v);
 }
 
