@@ -4,6 +4,7 @@
 #include "pprnet/core/error.h"
 
 #include <malloc.h>
+#include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
 #include <climits>
@@ -48,6 +49,8 @@ void configure_allocator() {
 
 int main(int argc, char** argv) {
   configure_allocator();
+  // Logs go to stderr: stdout carries results (--json output must parse).
+  spdlog::set_default_logger(spdlog::stderr_color_mt("pprnet"));
   CLI::App app{
       "pprnet: find every part in a bin — class, points and symmetry-aware 6D pose "
       "(PPR-Net) — from one depth image or point cloud"};
