@@ -89,6 +89,7 @@ if(PPRNET_BUILD_TESTS)
              COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_deps.py
                      ${PROJECT_SOURCE_DIR})
   endif()
+  add_subdirectory(tests/fuzz)
 endif()
 if(PPRNET_BUILD_BENCH)
   pprnet_benchmarks()
