@@ -1,10 +1,13 @@
 // pprnet serve — PPR-Net as an HTTP service (pprnet/serve/server.h).
 #include "command.h"
 #include "pprnet/core/error.h"
+#include "pprnet/core/log.h"
 #include "pprnet/data/scene_crop.h"
 #include "pprnet/infer/predictor.h"
 #include "pprnet/io/png_io.h"
 #include "pprnet/serve/server.h"
+
+#include <sys/stat.h>
 
 #include <csignal>
 #include <cstdio>
@@ -15,7 +18,7 @@
 namespace {
 
 struct ServeCli {
-  std::string model, objects, empty_bin, bin_box;
+  std::string model, objects, empty_bin, bin_box, token_file;
   pprnet::serve::ServerOptions server;
   double max_body_mb = 32;
   bool icp = false;
@@ -27,10 +30,38 @@ void on_signal(int) {
   if (g_server) g_server->stop();
 }
 
+/// The token of --token-file: the file's first line, without surrounding
+/// whitespace; refused when empty or when others may read the file.
+std::string read_token(const std::string& path) {
+  using namespace pprnet;
+  std::ifstream f(path);
+  PPRNET_CHECK(static_cast<bool>(f), "--token-file {}: cannot open the file", path);
+  std::string line;
+  std::getline(f, line);
+  const auto b = line.find_first_not_of(" \t\r\n");
+  const auto e = line.find_last_not_of(" \t\r\n");
+  PPRNET_CHECK(b != std::string::npos, "--token-file {}: the first line is empty", path);
+  std::string token = line.substr(b, e - b + 1);
+  PPRNET_CHECK(token.size() >= 16, "--token-file {}: the token has {} characters; use at least 16",
+               path, token.size());
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && (st.st_mode & (S_IRWXG | S_IRWXO)))
+    pprnet::log::warn("--token-file {}: others may read it (chmod 600)", path);
+  return token;
+}
+
 void run_serve(ServeCli& c) {
   using namespace pprnet;
-  PPRNET_CHECK(c.max_body_mb > 0, "--max-body-mb must be > 0");
+  PPRNET_CHECK(c.max_body_mb > 0 && c.max_body_mb <= 4096, "--max-body-mb must be in (0, 4096], got {}",
+               c.max_body_mb);
   c.server.max_body_bytes = static_cast<size_t>(c.max_body_mb * 1024 * 1024);
+  c.server.write_timeout_s = c.server.read_timeout_s;
+  if (!c.token_file.empty()) c.server.token = read_token(c.token_file);
+  if (c.server.host != "127.0.0.1" && c.server.host != "localhost" && c.server.host != "::1" &&
+      c.server.token.empty())
+    log::warn("--host {}: the service is reachable from other machines without authentication "
+              "(give --token-file)",
+              c.server.host);
   c.server.predict.icp = c.icp;
   if (!c.empty_bin.empty()) {
     std::ifstream f(c.empty_bin, std::ios::binary);
@@ -50,23 +81,57 @@ void run_serve(ServeCli& c) {
   g_server = &server;
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
-  std::printf("pprnet serve: %s on http://%s:%d (POST /predict, GET /health)\n", c.model.c_str(),
-              c.server.host.c_str(), port);
+  std::printf("pprnet serve: %s on http://%s:%d (POST /predict%s, GET /health)\n", c.model.c_str(),
+              c.server.host.c_str(), port, c.server.token.empty() ? "" : " with a bearer token");
   std::fflush(stdout);
-  server.run();
+  server.run();  // returns after SIGTERM/SIGINT once the requests in progress are answered
   g_server = nullptr;
+  std::printf("pprnet serve: stopped\n");
 }
 
 void setup(CLI::App& root) {
   auto* cmd = pprnet::cli::subcommand(root, "serve", "Serve a model over HTTP (POST /predict)");
   auto c = std::make_shared<ServeCli>();
   cmd->add_option("--model", c->model, "Model checkpoint")->required();
-  cmd->add_option("--port", c->server.port, "TCP port (0: any free port)")->capture_default_str();
-  cmd->add_option("--host", c->server.host, "Listen address")->capture_default_str();
-  cmd->add_option("--max-body-mb", c->max_body_mb, "Largest request body, MiB")
+  cmd->add_option("--port", c->server.port, "TCP port (0: any free port)")
+      ->check(CLI::Range(0, 65535))
       ->capture_default_str();
-  cmd->add_option("--threads", c->server.threads, "Worker threads")->capture_default_str();
+  cmd->add_option("--host", c->server.host,
+                  "Listen address (loopback by default; anything else wants --token-file)")
+      ->capture_default_str();
+  cmd->add_option("--max-body-mb", c->max_body_mb, "Largest request body, MiB (chunked too)")
+      ->capture_default_str();
+  cmd->add_option("--token-file", c->token_file,
+                  "File whose first line is the bearer token POST /predict requires");
+  cmd->add_option("--threads", c->server.threads, "Inference workers")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  cmd->add_option("--queue", c->server.queue,
+                  "Predict requests that may wait for a worker; more get 503")
+      ->check(CLI::Range(0, 1024))
+      ->capture_default_str();
+  cmd->add_option("--io-threads", c->server.io_threads,
+                  "Threads for reading requests and writing replies (besides predictions)")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
+  cmd->add_option("--max-connections", c->server.max_connections,
+                  "Open connections; more are answered 503 at once")
+      ->check(CLI::Range(1, 900))
+      ->capture_default_str();
+  cmd->add_option("--read-timeout", c->server.read_timeout_s,
+                  "Seconds a read of a request body (or a write of a reply) may stall")
+      ->check(CLI::Range(0.1, 3600.0))
+      ->capture_default_str();
+  cmd->add_option("--idle-timeout", c->server.idle_timeout_s,
+                  "Seconds a connection may take to send its request headers")
+      ->check(CLI::Range(0.1, 3600.0))
+      ->capture_default_str();
+  cmd->add_option("--max-image-pixels", c->server.limits.max_image_pixels,
+                  "Largest depth image (width x height) a request may declare; more get 413")
+      ->check(CLI::Range(int64_t{1}, int64_t{1} << 28))
+      ->capture_default_str();
   cmd->add_option("--torch-threads", c->torch_threads, "Torch threads (0: default)")
+      ->check(CLI::Range(0, 256))
       ->capture_default_str();
   cmd->add_option("--objects", c->objects, "Folder with the class meshes (for --icp)");
   cmd->add_flag("--icp", c->icp, "Refine poses with ICP");
