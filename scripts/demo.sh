@@ -42,7 +42,7 @@ if [ -f "$MODEL" ] && "$BIN" predict --help >/dev/null 2>&1; then
   echo "demo: detecting with PPR-Net ($MODEL)"
   # The bin is removed as a user would: with the empty bin's capture, taken
   # before the parts were dropped (the generator writes it: scenes/empty/).
-  "$BIN" predict --model "$MODEL" --dataset "$OUT/scenes" --out "$OUT/results" --crop empty-bin
+  "$BIN" predict --model "$MODEL" --dataset "$OUT/scenes" --out "$OUT/results" --crop empty-bin --force
   cycle=${last%_*}
   "$BIN" predict --model "$MODEL" --depth "$OUT/scenes/depth/$last.PNG" \
     --camera "$OUT/scenes/camera_params.txt" --empty-bin "$OUT/scenes/empty/$cycle.PNG" \

@@ -106,7 +106,7 @@ if [ "$STAGE" = all ] || [ "$STAGE" = eval ]; then
       [ "$mode" = icp ] && flags=(--icp)
       out="$WORK/pred-$crop-$mode"
       echo "train_model: crop $crop, $mode"
-      "$BIN" predict --model "$MODEL" --dataset "$WORK/test" --crop "$crop" \
+      "$BIN" predict --model "$MODEL" --dataset "$WORK/test" --crop "$crop" --force \
         --out "$out" "${flags[@]}" --quiet | tail -1
       plot=""
       [ "$crop" = empty-bin ] && plot="$MODEL_DIR/pr-$mode.svg"

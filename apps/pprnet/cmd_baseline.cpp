@@ -24,6 +24,7 @@ void setup(CLI::App& root) {
   cmd->add_option("--out", c->opts.out_dir, "Results folder (one NAME.json per scene)")->required();
   cmd->add_flag("--icp", c->opts.ppf.icp, "Refine each detection with ICP");
   cmd->add_option("--scenes", c->opts.max_scenes, "First N scenes (-1: all)")
+      ->check(pprnet::cli::scenes_or_all())
       ->capture_default_str();
   cmd->add_option("--max-results", c->opts.ppf.max_results, "Detections kept per scene and class")
       ->capture_default_str();

@@ -80,15 +80,20 @@ void setup(CLI::App& root) {
   auto* cmd = pprnet::cli::subcommand(*bench, "generate",
                                       "Dataset generation speed: physics, rendering, writing");
   auto a = std::make_shared<Args>();
-  cmd->add_option("--scenes", a->opt.scenes, "Scenes to generate")->capture_default_str();
+  cmd->add_option("--scenes", a->opt.scenes, "Scenes to generate")
+      ->check(pprnet::cli::scene_count())
+      ->capture_default_str();
   cmd->add_option("--instances", a->opt.instances, "Instances per pile (cycle)")
       ->capture_default_str();
   cmd->add_option("--part", a->opt.part, "Library part")->capture_default_str();
   cmd->add_option("--repeats", a->opt.render_repeats, "Timed renders of the fullest scene")
       ->capture_default_str();
   cmd->add_option("--threads", a->opt.threads, "Generation workers (0: all cores)")
+      ->check(pprnet::cli::thread_count())
       ->capture_default_str();
-  cmd->add_option("--seed", a->opt.seed, "Seed")->capture_default_str();
+  cmd->add_option("--seed", a->opt.seed, "Seed")
+      ->check(pprnet::cli::seed_check())
+      ->capture_default_str();
   cmd->add_option("--bulk-instances", a->opt.bulk_instances, "Parts per bulk pile")
       ->capture_default_str();
   cmd->add_option("--bulk-scenes", a->opt.bulk_scenes, "Scenes of bulk piles (0: none)")

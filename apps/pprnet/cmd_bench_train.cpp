@@ -205,7 +205,9 @@ void setup(CLI::App& root) {
   cmd->add_option("--preset", a->presets, "Network preset (repeatable)")->capture_default_str();
   cmd->add_option("--data", a->data, "Training dataset (default: generate --scenes of --part)");
   cmd->add_option("--part", a->part, "Library part for the generated data")->capture_default_str();
-  cmd->add_option("--scenes", a->scenes, "Generated scenes")->capture_default_str();
+  cmd->add_option("--scenes", a->scenes, "Generated scenes")
+      ->check(pprnet::cli::scene_count())
+      ->capture_default_str();
   cmd->add_option("--steps", a->steps, "Steps S of the short run (the long one: 2S)")
       ->capture_default_str();
   cmd->add_option("--batch", a->batch, "Samples per step and process")->capture_default_str();

@@ -136,6 +136,7 @@ void setup(CLI::App& root) {
                   "Metres; overrides the poseutils' distance_threshold (<= 0: keep it)")
       ->capture_default_str();
   cmd->add_option("--threads", o->eval.num_threads, "Threads (0: all cores)")
+      ->check(pprnet::cli::thread_count())
       ->capture_default_str();
   cmd->add_flag("--skip-missing-results", o->skip_missing,
                 "Leave out ground-truth files without a results file (the official tool's "

@@ -96,10 +96,13 @@ void setup(CLI::App& root) {
                   "poseutils.json for --mesh (poses then refer to the mesh file's frame)");
   cmd->add_option("--mix", a->mix, "Classes and drop weights: NAME:WEIGHT,NAME:WEIGHT,...");
   cmd->add_option("--out", a->out, "Output dataset folder");
-  cmd->add_option("--scenes", a->scenes, "Scenes in the whole run (all shards)");
+  cmd->add_option("--scenes", a->scenes, "Scenes in the whole run (all shards)")
+      ->check(pprnet::cli::scene_count());
   cmd->add_option("--max-instances", a->max_instances, "Instances dropped per cycle (K)")
       ->capture_default_str();
-  cmd->add_option("--seed", a->seed, "Master seed")->capture_default_str();
+  cmd->add_option("--seed", a->seed, "Master seed")
+      ->check(pprnet::cli::seed_check())
+      ->capture_default_str();
   cmd->add_option("--camera", a->camera, "camera_params.txt (default: pprnet's 506x474 camera)");
   cmd->add_option("--noise", a->noise,
                   "Sensor model: default (fitted structured light) | none | key=value,... "
@@ -124,7 +127,9 @@ void setup(CLI::App& root) {
       ->capture_default_str();
   cmd->add_flag("--append", a->append, "Continue a dataset there (complete scenes are kept)");
   cmd->add_flag("--force", a->force, "Replace a dataset there");
-  cmd->add_option("--threads", a->threads, "Worker threads (0: all cores)")->capture_default_str();
+  cmd->add_option("--threads", a->threads, "Worker threads (0: all cores)")
+      ->check(pprnet::cli::thread_count())
+      ->capture_default_str();
   cmd->add_flag("--list-parts", a->list_parts, "List the library's parts and exit");
   cmd->callback([a] { run(*a); });
 }

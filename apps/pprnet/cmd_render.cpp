@@ -78,7 +78,9 @@ void setup(CLI::App& root) {
          "--noise", a->noise,
          "Sensor model: default (fitted structured light) | none | key=value,... (as generate)")
       ->capture_default_str();
-  cmd->add_option("--seed", a->seed, "Noise seed")->capture_default_str();
+  cmd->add_option("--seed", a->seed, "Noise seed")
+      ->check(pprnet::cli::seed_check())
+      ->capture_default_str();
   cmd->add_option("--bin", a->bin, "Backdrop: none | floor (z = 0) | tote")->capture_default_str();
   cmd->add_option("--tote", a->tote, "Tote inner size LxWxH in metres, for --bin tote");
   cmd->add_flag("--append", a->append, "Add to a dataset folder of the same options");

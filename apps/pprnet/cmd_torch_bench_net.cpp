@@ -29,13 +29,13 @@ void setup(CLI::App& root) {
       ->check(CLI::PositiveNumber);
   cmd->add_option("--warmup", cli->opts.warmup, "Untimed repetitions first")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(pprnet::cli::thread_count());
   cmd->add_option("--train-batch", cli->opts.train_batch, "Batch of the forward+backward timing")
       ->capture_default_str()
       ->check(CLI::Range(2, 64));
   cmd->add_option("--threads", cli->opts.threads, "Torch threads (0 = default)")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(pprnet::cli::thread_count());
   cmd->add_option("--classes", cli->opts.num_classes, "Number of classes of the network")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);

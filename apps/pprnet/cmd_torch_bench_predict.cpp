@@ -31,7 +31,7 @@ void setup(CLI::App& root) {
   cmd->add_option("--dataset", c->opts.dataset_dir, "Scenes to run on (default: generated)");
   cmd->add_option("--scenes", c->opts.scenes, "Scenes")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(pprnet::cli::scene_count());
   cmd->add_option("--instances", c->opts.max_instances, "Parts per generated scene")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
@@ -41,6 +41,7 @@ void setup(CLI::App& root) {
   cmd->add_option("--warmup", c->opts.warmup, "Untimed runs per scene first")
       ->capture_default_str();
   cmd->add_option("--threads", c->opts.threads, "Torch threads (0: default)")
+      ->check(pprnet::cli::thread_count())
       ->capture_default_str();
   cmd->add_flag("--icp", c->opts.predict.icp, "Include ICP refinement");
   cmd->add_flag("--json", c->json, "Print one JSON object");

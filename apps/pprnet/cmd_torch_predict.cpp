@@ -26,7 +26,8 @@ struct PredictCli {
   std::string model, depth, camera, cloud, out, overlay, seg, dataset, objects;
   pprnet::cli::CropCli crop;
   pprnet::infer::PredictOptions opt;
-  bool icp = false, no_pick = false, ideal_depth = false, overlays = false, quiet = false;
+  bool icp = false, no_pick = false, ideal_depth = false, overlays = false, quiet = false,
+       force = false;
   int64_t scenes = -1;
   int threads = 0;
 };
@@ -43,6 +44,9 @@ void run_predict(PredictCli& c) {
   using namespace pprnet;
   c.opt.icp = c.icp;
   c.opt.pick_order = !c.no_pick;
+  // Before the model loads: never into a dataset's own folders, never over
+  // earlier results without --force.
+  infer::check_results_destination(c.out, c.dataset, !c.dataset.empty(), c.force);
   infer::PredictorSetup setup;
   setup.objects_dir = !c.objects.empty() ? c.objects : c.dataset;
   setup.threads = c.threads;
@@ -148,6 +152,7 @@ void setup(CLI::App& root) {
   cmd->add_option("--out", c->out, "Results file (one scene) or folder (--dataset)")->required();
   cmd->add_option("--overlay", c->overlay, "Write a picture of the detections (PNG)");
   cmd->add_flag("--overlays", c->overlays, "With --dataset: also write OUT/NAME.png pictures");
+  cmd->add_flag("--force", c->force, "With --dataset: overwrite a results folder that holds files");
   cmd->add_option("--objects", c->objects,
                   "Folder with the class meshes (objects/<name>/mesh.ply); default: --dataset");
   cmd->add_flag("--icp", c->icp, "Refine poses with ICP (needs the class meshes)");
@@ -168,6 +173,7 @@ void setup(CLI::App& root) {
                                 "none unless --empty-bin/--bin-box/--seg is given");
   cmd->add_flag("--ideal-depth", c->ideal_depth, "With --dataset: use depth_gt");
   cmd->add_option("--scenes", c->scenes, "With --dataset: first N scenes (-1: all)")
+      ->check(pprnet::cli::scenes_or_all())
       ->capture_default_str();
   cmd->add_option("--visibility-threshold", c->opt.visibility_threshold,
                   "Ignore points with a lower predicted visibility")
@@ -182,13 +188,19 @@ void setup(CLI::App& root) {
                   "Weight rotation votes by predicted visibility (true|false)")
       ->capture_default_str();
   cmd->add_option("--min-members", c->opt.min_members, "Smallest instance, points")
+      ->check(CLI::Range(int64_t{1}, pprnet::cli::kMaxPoints))
       ->capture_default_str();
   cmd->add_option("--min-bin-freq", c->opt.min_bin_freq, "Mean-shift seeding bin count")
       ->capture_default_str();
   cmd->add_option("--num-points", c->opt.num_points, "Network points (0: the model's)")
+      ->check(CLI::Range(int64_t{0}, pprnet::cli::kMaxPoints))
       ->capture_default_str();
-  cmd->add_option("--seed", c->opt.seed, "Resampling seed")->capture_default_str();
-  cmd->add_option("--threads", c->threads, "Torch threads (0: default)")->capture_default_str();
+  cmd->add_option("--seed", c->opt.seed, "Resampling seed")
+      ->check(pprnet::cli::seed_check())
+      ->capture_default_str();
+  cmd->add_option("--threads", c->threads, "Torch threads (0: default)")
+      ->check(pprnet::cli::thread_count())
+      ->capture_default_str();
   cmd->add_flag("--quiet", c->quiet, "No progress line");
   cmd->callback([c] { run_predict(*c); });
 }

@@ -17,15 +17,21 @@ void setup(CLI::App& root) {
   cmd->add_option("--data", o->data_dir, "Training dataset folder")->required();
   cmd->add_option("--val", o->val_dir, "Validation dataset folder (validation loss each epoch)");
   cmd->add_option("--out", o->out_dir, "Run folder (checkpoints, metrics, curve)")->required();
-  cmd->add_option("--preset", o->preset, "Network preset")
-      ->check(CLI::IsMember({"fast", "paper"}))
+  cmd->add_option("--preset", o->preset,
+                  "Network preset (default fast; with --resume the checkpoint's, and another "
+                  "one is refused)")
+      ->check(CLI::IsMember({"fast", "paper"}));
+  cmd->add_option("--epochs", o->epochs, "Epochs")
+      ->check(CLI::Range(1, 100000))
       ->capture_default_str();
-  cmd->add_option("--epochs", o->epochs, "Epochs")->capture_default_str();
-  cmd->add_option("--batch", o->batch, "Samples per step and process")->capture_default_str();
+  cmd->add_option("--batch", o->batch, "Samples per step and process")
+      ->check(CLI::Range(1, 4096))
+      ->capture_default_str();
   cmd->add_option("--lr", o->lr, "Initial learning rate (Adam)")->capture_default_str();
   cmd->add_option("--lr-decay", o->lr_decay, "Learning-rate factor every --decay-epochs")
       ->capture_default_str();
-  cmd->add_option("--decay-epochs", o->decay_epochs, "Epochs between decays")
+  cmd->add_option("--decay-epochs", o->decay_epochs, "Epochs between decays (0: no decay)")
+      ->check(CLI::Range(0, 100000))
       ->capture_default_str();
   cmd->add_flag("--resume", o->resume, "Continue the run in --out from its last.ckpt");
   cmd->add_option("--init-from", o->init_from,
@@ -44,16 +50,22 @@ void setup(CLI::App& root) {
                   "empty-bin: margin = max(least, this x the noise measured on the capture)")
       ->capture_default_str();
   cmd->add_option("--checkpoint-every", o->checkpoint_every, "Steps between last.ckpt writes")
+      ->check(CLI::Range(int64_t{1}, int64_t{1} << 40))
       ->capture_default_str();
   cmd->add_option("--max-steps", o->max_steps, "Stop after this many steps (-1: all epochs)")
+      ->check(CLI::Range(int64_t{-1}, int64_t{1} << 40))
       ->capture_default_str();
   cmd->add_option("--cache", o->cache_dir, "Folder of preprocessed samples (default RUN/cache)");
   cmd->add_option("--cache-points", o->samples.cache_points,
                   "Points kept per preprocessed scene (each epoch draws the preset's count)")
+      ->check(CLI::Range(int64_t{1}, pprnet::cli::kMaxPoints * 4))
       ->capture_default_str();
   cmd->add_flag("--ideal-depth", o->samples.use_ideal_depth, "Train on depth_gt (no sensor noise)");
-  cmd->add_option("--workers", o->workers, "Data loader threads")->capture_default_str();
+  cmd->add_option("--workers", o->workers, "Data loader threads")
+      ->check(CLI::Range(1, pprnet::cli::kMaxThreads))
+      ->capture_default_str();
   cmd->add_option("--seed", o->seed, "Seed (data order, augmentation, initial weights)")
+      ->check(pprnet::cli::seed_check())
       ->capture_default_str();
   cmd->add_flag("!--no-augment", o->augment_enabled, "Disable augmentation");
   cmd->add_option("--rotate-max", o->augment.rotate_z_max_deg,
@@ -71,8 +83,11 @@ void setup(CLI::App& root) {
   cmd->add_option("--w-visibility", o->w_visibility, "Loss weight")->capture_default_str();
   cmd->add_option("--w-semantic", o->w_semantic, "Loss weight")->capture_default_str();
   cmd->add_option("--world-size", o->distributed.world_size, "Data-parallel processes")
+      ->check(CLI::Range(1, 1024))
       ->capture_default_str();
-  cmd->add_option("--rank", o->distributed.rank, "This process's rank")->capture_default_str();
+  cmd->add_option("--rank", o->distributed.rank, "This process's rank")
+      ->check(CLI::Range(0, 1023))
+      ->capture_default_str();
   cmd->add_option("--master", o->distributed.master, "HOST:PORT of rank 0's rendezvous store")
       ->capture_default_str();
   cmd->callback([o, crop] {

@@ -41,6 +41,21 @@ struct ExitCode {
   int code;
 };
 
+// Bounds of counts given on the command line: a negative number or a typo
+// must be an error, not "all", a wrapped 2^64-1 or a job of 57,000 hours.
+inline constexpr int64_t kMaxScenes = 1000000;    ///< scenes of one command
+inline constexpr int kMaxThreads = 1024;          ///< any --threads / --workers
+inline constexpr int64_t kMaxPoints = 1 << 20;    ///< points given to the network
+
+/// --seed: a non-negative integer (CLI11 would store "-1" as 2^64-1).
+inline const CLI::Validator& seed_check() { return CLI::NonNegativeNumber; }
+/// --scenes of a command over a dataset: -1 (all) or 0..kMaxScenes.
+inline CLI::Range scenes_or_all() { return CLI::Range(int64_t{-1}, kMaxScenes); }
+/// --scenes of a command that makes them: 1..kMaxScenes.
+inline CLI::Range scene_count() { return CLI::Range(int64_t{1}, kMaxScenes); }
+/// --threads (0: the default) and --workers.
+inline CLI::Range thread_count() { return CLI::Range(0, kMaxThreads); }
+
 }  // namespace pprnet::cli
 
 #define PPRNET_CLI_CONCAT2(a, b) a##b

@@ -15,6 +15,57 @@
 namespace pprnet::infer {
 namespace {
 namespace fs = std::filesystem;
+
+const char* const kDatasetFolders[] = {"gt",  "depth", "depth_gt", "segmentation",
+                                       "empty", "empty_gt", "rgb", "objects"};
+
+/// A Siléane-layout dataset folder: camera_params.txt next to gt/ or depth/.
+bool looks_like_dataset(const fs::path& d) {
+  std::error_code ec;
+  return fs::is_regular_file(d / "camera_params.txt", ec) &&
+         (fs::is_directory(d / "gt", ec) || fs::is_directory(d / "depth", ec));
+}
+
+bool is_dataset_folder_name(const std::string& n) {
+  for (const char* f : kDatasetFolders)
+    if (n == f) return true;
+  return false;
+}
+}  // namespace
+
+void check_results_destination(const std::string& out, const std::string& dataset_dir,
+                               bool is_folder, bool force) {
+  PPRNET_CHECK(!out.empty(), "--out is required");
+  std::error_code ec;
+  const fs::path target = fs::weakly_canonical(fs::absolute(out), ec);
+  // Walk up from the destination: a dataset folder itself, or one of a
+  // dataset's own folders above it, is never a destination.
+  fs::path dataset;
+  if (!dataset_dir.empty()) dataset = fs::weakly_canonical(fs::absolute(dataset_dir), ec);
+  const fs::path first = is_folder ? target : target.parent_path();
+  for (fs::path p = first; !p.empty(); p = p.parent_path()) {
+    const bool is_given = !dataset.empty() && p == dataset;
+    if (is_given || looks_like_dataset(p)) {
+      PPRNET_CHECK(p != first || !is_folder,
+                   "--out {}: that is a dataset folder; write results to a folder of their own "
+                   "(e.g. {}-results)",
+                   out, p.filename().string());
+      // Inside a dataset: fine in a folder of its own (DATASET/results),
+      // never in the dataset's own folders.
+      const fs::path rel = first.lexically_relative(p);
+      const std::string top = rel.empty() ? "" : rel.begin()->string();
+      PPRNET_CHECK(top != "." && !is_dataset_folder_name(top),
+                   "--out {}: inside the dataset {} ({}); predict never writes into a "
+                   "dataset's own folders (it would overwrite the dataset's files)",
+                   out, p.string(), top == "." ? "its top folder" : top + "/");
+    }
+    if (p == p.root_path()) break;
+  }
+  if (is_folder && !force && fs::is_directory(target, ec) &&
+      !fs::is_empty(target, ec))
+    fail("--out {}: the folder already holds files (earlier results?); pass --force to "
+         "overwrite them or choose another --out",
+         out);
 }
 
 DatasetPredictReport predict_dataset(const Predictor& predictor, const DatasetPredictOptions& o) {

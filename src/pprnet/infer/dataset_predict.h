@@ -45,5 +45,14 @@ struct DatasetPredictReport {
 DatasetPredictReport predict_dataset(const Predictor& predictor,
                                      const DatasetPredictOptions& options);
 
+/// Where `pprnet predict` may write (the CLI calls it before any work):
+/// throws pprnet::Error when `out` is a dataset folder or lies inside one of
+/// a dataset's own folders (gt/, depth/, depth_gt/, segmentation/, empty/,
+/// empty_gt/, rgb/, objects/ — of `dataset_dir` when given, or of any
+/// folder above `out` that holds a dataset), or, for a results folder
+/// (`is_folder`), when `out` already holds files and `force` is false.
+void check_results_destination(const std::string& out, const std::string& dataset_dir,
+                               bool is_folder, bool force);
+
 
 }  // namespace pprnet::infer

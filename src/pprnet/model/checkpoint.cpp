@@ -3,7 +3,9 @@
 #include "pprnet/core/error.h"
 #include "pprnet/io/json_io.h"
 
+#include <cstring>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 
 namespace pprnet::model {
@@ -20,12 +22,65 @@ std::string read_string(torch::serialize::InputArchive& ar, const char* key,
   return v.toStringRef();
 }
 
+// The checksum footer after the zip archive (which zip readers, LibTorch's
+// included, skip: they find the archive from its end record's offsets).
+constexpr char kFooterMagic[8] = {'P', 'P', 'R', 'N', 'S', 'U', 'M', '1'};
+constexpr size_t kFooterSize = 24;  // magic, payload length (u64 LE), FNV-1a-64 (u64 LE)
+
+uint64_t fnv1a64(const char* data, size_t n) {
+  uint64_t h = 0xcbf29ce484222325ull;
+  for (size_t i = 0; i < n; ++i) {
+    h ^= static_cast<uint8_t>(data[i]);
+    h *= 0x100000001b3ull;
+  }
+  return h;
+}
+
+void put_u64(std::string& s, uint64_t v) {
+  for (int i = 0; i < 8; ++i) s.push_back(static_cast<char>((v >> (8 * i)) & 0xff));
+}
+uint64_t get_u64(const char* p) {
+  uint64_t v = 0;
+  for (int i = 7; i >= 0; --i) v = (v << 8) | static_cast<uint8_t>(p[i]);
+  return v;
+}
+
+/// The archive bytes of a checkpoint file, the checksum verified. A file
+/// without the footer (written before checksums) must end with the zip end
+/// record; it loads unverified.
+std::string verified_payload(std::string bytes, const std::string& path) {
+  const size_t n = bytes.size();
+  if (n >= kFooterSize && std::memcmp(bytes.data() + n - kFooterSize, kFooterMagic, 8) == 0) {
+    const char* f = bytes.data() + n - kFooterSize;
+    const uint64_t len = get_u64(f + 8), sum = get_u64(f + 16);
+    if (len != n - kFooterSize)
+      fail("checkpoint {}: truncated or corrupt (the checksum footer says {} bytes, the file "
+           "holds {})",
+           path, len, n - kFooterSize);
+    const uint64_t actual = fnv1a64(bytes.data(), n - kFooterSize);
+    if (actual != sum)
+      fail("checkpoint {}: corrupt: checksum mismatch (FNV-1a-64 {:016x}, footer {:016x})", path,
+           actual, sum);
+    bytes.resize(n - kFooterSize);
+    return bytes;
+  }
+  // Legacy: the zip end-of-central-directory record (no comment) closes the file.
+  static const char eocd[4] = {'P', 'K', 5, 6};
+  if (n < 22 || std::memcmp(bytes.data() + n - 22, eocd, 4) != 0 || bytes[n - 2] != 0 ||
+      bytes[n - 1] != 0)
+    fail("checkpoint {}: truncated or corrupt (neither a checksum footer nor a zip end record "
+         "at the end of the file)",
+         path);
+  return bytes;
+}
+
 /// Opens and parses the archive; every failure names the file.
 void open_archive(const std::string& path, torch::serialize::InputArchive& ar) {
   std::ifstream f(path, std::ios::binary);
   if (!f) fail("checkpoint {}: cannot open the file", path);
-  std::stringstream buf;
-  buf << f.rdbuf();
+  std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  if (f.bad()) fail("checkpoint {}: read error", path);
+  std::istringstream buf(verified_payload(std::move(bytes), path));
   try {
     ar.load_from(buf);
   } catch (const std::exception& e) {
@@ -114,7 +169,13 @@ void save_checkpoint(const std::string& path, PPRNet& net, const torch::optim::O
   } catch (const std::exception& e) {
     fail("checkpoint {}: cannot serialise: {}", path, e.what());
   }
-  io::write_file_atomic(path, out.str());
+  std::string bytes = out.str();
+  const uint64_t sum = fnv1a64(bytes.data(), bytes.size());
+  const uint64_t len = bytes.size();
+  bytes.append(kFooterMagic, 8);
+  put_u64(bytes, len);
+  put_u64(bytes, sum);
+  io::write_file_atomic(path, bytes);
 }
 
 NetConfig read_checkpoint_config(const std::string& path) {

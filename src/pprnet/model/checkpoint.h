@@ -8,6 +8,11 @@
 //   "optimizer"  (optional) the optimiser state (torch::optim::Optimizer::save)
 //   "step"       training step (int)
 //   "meta"       free JSON text (epoch, loss, data description…)
+// After the archive, a 24-byte footer: "PPRNSUM1", the archive's length and
+// its FNV-1a-64 (u64 little-endian each); loading verifies it and names a
+// corrupt or truncated file. Zip readers skip the footer (torch::load and
+// Python's zipfile still read the file). Files written before the footer
+// existed (no footer, the zip end record last) load unverified.
 // Writes are atomic (serialised in memory, then io::write_file_atomic).
 // Errors (pprnet::Error) name the file, and for a mismatch the tensor.
 #pragma once

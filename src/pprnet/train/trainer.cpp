@@ -215,6 +215,22 @@ std::vector<json> load_metrics(const std::string& path, int64_t max_step) {
   return lines;
 }
 
+/// Removes what an interrupted atomic write leaves (io::write_file_atomic's
+/// ".NAME.tmpXXXXXX" files) from the run folder.
+void remove_stale_temporaries(const fs::path& run) {
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(run, ec)) {
+    const std::string name = e.path().filename().string();
+    const auto at = name.rfind(".tmp");
+    if (name.size() > 1 && name[0] == '.' && at != std::string::npos && at > 1 &&
+        name.size() - at == 10 && e.is_regular_file()) {
+      std::error_code rm;
+      fs::remove(e.path(), rm);
+      if (!rm) log::info("removed {} (left by an interrupted write)", e.path().string());
+    }
+  }
+}
+
 void write_metrics(const std::string& path, const std::vector<json>& lines) {
   std::string s;
   for (const auto& j : lines) s += j.dump() + "\n";
@@ -269,6 +285,7 @@ TrainReport train(const TrainOptions& o) {
   std::error_code ec;
   fs::create_directories(run, ec);
   PPRNET_CHECK(!ec, "{}: cannot create the run folder ({})", o.out_dir, ec.message());
+  if (chief) remove_stale_temporaries(run);
 
   // Network configuration.
   model::NetConfig cfg;
@@ -280,7 +297,24 @@ TrainReport train(const TrainOptions& o) {
   } else if (!o.config_override.is_null() && !o.config_override.empty()) {
     cfg = model::net_config_from_json(o.config_override, "config override");
   } else {
-    cfg = model::preset_by_name(o.preset);
+    cfg = model::preset_by_name(o.preset.empty() ? "fast" : o.preset);
+  }
+  if (o.resume && have_last) {
+    PPRNET_CHECK(o.preset.empty() || o.preset == cfg.preset,
+                 "--resume: {} was trained with preset \"{}\", not \"{}\"; drop --preset (or "
+                 "give --preset {}) to continue it, or start a new run with another --out",
+                 last_path, cfg.preset, o.preset, cfg.preset);
+    if (!o.config_override.is_null() && !o.config_override.empty()) {
+      model::NetConfig want = model::net_config_from_json(o.config_override, "config override");
+      want.num_classes = cfg.num_classes;
+      json a = model::to_json(want), b = model::to_json(cfg);
+      a.erase("bn_momentum");  // a schedule, not the architecture
+      b.erase("bn_momentum");
+      PPRNET_CHECK(a == b,
+                   "--resume: the network configuration given differs from the one {} was "
+                   "trained with",
+                   last_path);
+    }
   }
 
   // Data.
@@ -319,6 +353,12 @@ TrainReport train(const TrainOptions& o) {
   if (o.resume && have_last) {
     step = model::load_checkpoint(last_path, net, &opt);
     resumed_meta = model::load_model(last_path).meta;  // small: only the meta is used
+    if (resumed_meta.contains("seed") && resumed_meta["seed"].is_number_unsigned())
+      PPRNET_CHECK(resumed_meta["seed"].get<uint64_t>() == o.seed,
+                   "--resume: {} was trained with --seed {}, not {}: the data order would "
+                   "change; give --seed {}",
+                   last_path, resumed_meta["seed"].get<uint64_t>(), o.seed,
+                   resumed_meta["seed"].get<uint64_t>());
     if (chief) log::info("resuming {} at step {}", last_path, step);
   } else if (init) {
     model::load_checkpoint(o.init_from, net, nullptr);  // weights only; a fresh schedule
@@ -341,7 +381,7 @@ TrainReport train(const TrainOptions& o) {
     log::warn("{} scenes for a global batch of {}: samples repeat within a step", n, global_batch);
 
   if (chief) {
-    json opts_json = {{"data", o.data_dir}, {"val", o.val_dir}, {"preset", o.preset},
+    json opts_json = {{"data", o.data_dir}, {"val", o.val_dir}, {"preset", cfg.preset},
                       {"epochs", o.epochs}, {"batch", o.batch}, {"lr", o.lr},
                       {"world_size", W}, {"seed", o.seed}, {"config", model::to_json(cfg)},
                       {"scenes", n}, {"steps_per_epoch", steps_per_epoch}};
@@ -350,10 +390,15 @@ TrainReport train(const TrainOptions& o) {
   std::vector<json> metrics = chief ? load_metrics(metrics_path, step) : std::vector<json>{};
   if (chief) write_metrics(metrics_path, metrics);
 
-  double best = resumed_meta.value("best_loss", std::numeric_limits<double>::infinity());
+  // No best yet (+inf) is stored as null (JSON has no infinity).
+  double best = std::numeric_limits<double>::infinity();
+  if (const auto it = resumed_meta.find("best_loss");
+      it != resumed_meta.end() && it->is_number() && std::isfinite(it->get<double>()))
+    best = it->get<double>();
   auto meta_for = [&](int64_t at_step, double best_loss) {
     return json{{"epoch", at_step / steps_per_epoch}, {"steps_per_epoch", steps_per_epoch},
-                {"best_loss", best_loss}, {"classes", class_meta},
+                {"best_loss", std::isfinite(best_loss) ? json(best_loss) : json(nullptr)},
+                {"classes", class_meta},
                 {"data", o.data_dir}, {"preset", cfg.preset}, {"seed", o.seed},
                 {"world_size", W}};
   };

@@ -30,7 +30,12 @@
 // Resume: with `resume`, training continues from last.ckpt at the step it
 // was saved (the permutation and each sample's augmentation are functions of
 // (seed, epoch, position), so the data order is the one the run would have
-// had); a killed run loses at most `checkpoint_every` steps.
+// had); a killed run loses at most `checkpoint_every` steps. Any checkpoint
+// resumes, also one written before the first epoch ended (its best loss is
+// still +inf, stored as null). The checkpoint's preset, network
+// configuration and seed must be the run's: another --preset, config
+// override or seed is refused, naming both. Stale temporary files of an
+// interrupted write (.NAME.tmpXXXXXX) are removed at the start.
 #pragma once
 
 #include "pprnet/cloud/sample.h"
@@ -50,7 +55,9 @@ struct TrainOptions {
   std::string val_dir;          ///< validation dataset ("" = none)
   std::string out_dir;          ///< the run folder
   std::string cache_dir;        ///< preprocessed samples ("" = out_dir/cache)
-  std::string preset = "fast";  ///< "fast" | "paper"
+  /// "fast" | "paper"; "" = "fast" for a new run, the checkpoint's on
+  /// resume. A resume with another preset than the checkpoint's is refused.
+  std::string preset;
   /// Network configuration as JSON (model::NetConfig) overriding the preset
   /// (tests, experiments); its num_classes is set from the data.
   nlohmann::json config_override;
