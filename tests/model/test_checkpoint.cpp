@@ -192,5 +192,53 @@ TEST_F(CheckpointTest, TorchLoadReadsTheModelEntry) {
   EXPECT_TRUE(torch::equal(net->parameters()[0], copy->parameters()[0]));
 }
 
+TEST_F(CheckpointTest, ChecksumCatchesEveryFlippedByteAndOldFilesStillLoad) {
+  PPRNet net(tiny_config(1));
+  const std::string p = path("c.ckpt");
+  save_checkpoint(p, net, nullptr, 3);
+  std::string bytes;
+  {
+    std::ifstream in(p, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  ASSERT_GT(bytes.size(), 24u);
+  EXPECT_EQ(bytes.substr(bytes.size() - 24, 8), "PPRNSUM1");
+  // A bit flipped anywhere (archive or footer): an error naming the file,
+  // never a load. (Without the checksum about a third of such files loaded.)
+  const std::string f = path("flipped.ckpt");
+  int refused = 0, tried = 0;
+  for (size_t at = 0; at < bytes.size(); at += std::max<size_t>(1, bytes.size() / 150)) {
+    std::string b = bytes;
+    b[at] = static_cast<char>(b[at] ^ (1 << (at % 8)));
+    std::ofstream(f, std::ios::binary).write(b.data(), std::streamsize(b.size()));
+    ++tried;
+    const std::string e = error_of([&] { load_model(f); });
+    if (e.find("flipped.ckpt") != std::string::npos) ++refused;
+  }
+  EXPECT_EQ(refused, tried);
+  // The checksum error is named as such.
+  std::string b = bytes;
+  b[bytes.size() / 2] ^= 0x01;
+  std::ofstream(f, std::ios::binary).write(b.data(), std::streamsize(b.size()));
+  EXPECT_THAT(error_of([&] { load_model(f); }), HasSubstr("checksum"));
+  // LibTorch's own reader skips the footer.
+  torch::serialize::InputArchive ar;
+  ar.load_from(p);
+  c10::IValue step;
+  ASSERT_TRUE(ar.try_read("step", step));
+  EXPECT_EQ(step.toInt(), 3);
+  // A file from before the footer (the archive alone) loads unverified.
+  const std::string old = path("old.ckpt");
+  std::ofstream(old, std::ios::binary).write(bytes.data(), std::streamsize(bytes.size() - 24));
+  EXPECT_EQ(load_model(old).step, 3);
+  // ... and so do the shipped models (saved without a checksum).
+  const fs::path shipped = fs::path(PPRNET_SOURCE_DIR) / "models" / "washer" / "model.ckpt";
+  if (fs::exists(shipped)) {
+    const auto m = load_model(shipped.string());
+    EXPECT_FALSE(m.net.is_empty());
+    EXPECT_TRUE(m.meta.contains("classes"));
+  }
+}
+
 }  // namespace
 }  // namespace pprnet::model

@@ -154,6 +154,88 @@ TEST_F(TrainerTest, KilledRunResumesToTheSameWeights) {
   EXPECT_LT(worst, 1e-5) << "largest weight difference after resume";
 }
 
+TEST_F(TrainerTest, RunKilledBeforeItsFirstEpochEndsResumes) {
+  // The audit's case: the first checkpoint (step 2) is written while the best
+  // loss is still +inf; the run dies at step 3, before the epoch's end.
+  TrainOptions o = options("run_early");
+  o.max_steps = 5;
+  o.after_step = [](int64_t step) {
+    if (step == 3) throw std::runtime_error("killed");
+  };
+  EXPECT_THROW(train(o), std::runtime_error);
+  const auto m = model::load_model(o.out_dir + "/last.ckpt");
+  EXPECT_EQ(m.step, 2);
+  EXPECT_TRUE(m.meta["best_loss"].is_null()) << m.meta.dump();
+  // Without --resume the folder is refused (it holds a training) ...
+  o.after_step = nullptr;
+  EXPECT_THROW(train(o), Error);
+  // ... with it the run continues.
+  o.resume = true;
+  const TrainReport r = train(o);
+  EXPECT_EQ(r.start_step, 2);
+  EXPECT_EQ(r.steps, 5);
+  EXPECT_TRUE(std::isfinite(r.best_loss));
+}
+
+TEST_F(TrainerTest, ResumeRefusesAnotherPresetConfigOrSeed) {
+  TrainOptions o = options("run_mismatch");
+  o.max_steps = 2;
+  train(o);
+  auto message = [](const TrainOptions& x) -> std::string {
+    try {
+      train(x);
+    } catch (const Error& e) {
+      return e.what();
+    }
+    return "<no error>";
+  };
+  TrainOptions other = o;
+  other.resume = true;
+  other.max_steps = 4;
+  other.preset = "paper";
+  EXPECT_NE(message(other).find("preset"), std::string::npos) << message(other);
+  other.preset = "";
+  other.seed = o.seed + 1;
+  EXPECT_NE(message(other).find("--seed"), std::string::npos) << message(other);
+  other.seed = o.seed;
+  other.config_override = model::to_json(model::testing::tiny_config(1, 128));
+  EXPECT_NE(message(other).find("configuration"), std::string::npos) << message(other);
+  other.config_override = o.config_override;
+  EXPECT_EQ(train(other).steps, 4);  // the same options resume
+}
+
+TEST_F(TrainerTest, StaleTemporaryFilesAreRemovedAtStart) {
+  TrainOptions o = options("run_tmp");
+  o.max_steps = 1;
+  fs::create_directories(o.out_dir);
+  const fs::path stale = fs::path(o.out_dir) / ".last.ckpt.tmpAb3xYz";
+  std::ofstream(stale) << "half a checkpoint";
+  const fs::path keep = fs::path(o.out_dir) / "notes.tmp.txt";
+  std::ofstream(keep) << "not ours";
+  train(o);
+  EXPECT_FALSE(fs::exists(stale));
+  EXPECT_TRUE(fs::exists(keep));
+}
+
+TEST_F(TrainerTest, TwoUninterruptedRunsGiveTheSameWeights) {
+  // The premise of an exact resume: the same options give the same weights.
+  // (The cache is shared: both runs read the same preprocessed samples.)
+  auto run = [&](const std::string& name) {
+    TrainOptions o = options(name);
+    o.max_steps = 4;
+    train(o);
+    return model::load_model(o.out_dir + "/last.ckpt");
+  };
+  auto a = run("run_det_a");
+  auto b = run("run_det_b");
+  const auto pa = a.net->named_parameters();
+  const auto pb = b.net->named_parameters();
+  double worst = 0;
+  for (const auto& kv : pa)
+    worst = std::max(worst, (kv.value() - pb[kv.key()]).abs().max().item<double>());
+  EXPECT_EQ(worst, 0.0) << "largest weight difference between two identical runs";
+}
+
 TEST_F(TrainerTest, NonFiniteLossStopsNamingTheStep) {
   TrainOptions o = options("run_nan");
   o.w_translation = std::nan("");
