@@ -49,6 +49,16 @@ target_link_libraries(pprnet_httplib INTERFACE Threads::Threads)
 find_library(PPRNET_HTTPLIB_LIBRARY cpp-httplib)
 if(PPRNET_HTTPLIB_LIBRARY)
   target_link_libraries(pprnet_httplib INTERFACE ${PPRNET_HTTPLIB_LIBRARY})
+  # The library was built with these (its cpp-httplib.pc says so); without
+  # them our view of its classes is smaller than the library's (Client loses
+  # `is_ssl_`), and a Client on the stack is overwritten past its end.
+  pkg_check_modules(PPRNET_HTTPLIB_PC QUIET cpp-httplib)
+  foreach(flag ${PPRNET_HTTPLIB_PC_CFLAGS_OTHER})
+    if(flag MATCHES "^-DCPPHTTPLIB_")
+      string(REGEX REPLACE "^-D" "" def "${flag}")
+      target_compile_definitions(pprnet_httplib INTERFACE ${def})
+    endif()
+  endforeach()
 endif()
 
 # OpenCV contrib's surface_matching: the PPF baseline (Drost et al.).

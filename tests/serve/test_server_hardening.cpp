@@ -224,12 +224,10 @@ TEST(ServeHardening, BodyLimitHoldsForChunkedUnframedAndDeclaredBodies) {
     ASSERT_TRUE(r);
     EXPECT_EQ(r->status, 413);
   }
-  {  // unframed (no length, no chunking: ends with the connection)
+  {  // unframed (no length, no chunking): no body by RFC 9112, so 411
     Raw r(s.port);
-    ASSERT_TRUE(r.send("POST /predict HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n\r\n" +
-                       std::string(200u << 10, ' ')));
-    ::shutdown(r.fd, SHUT_WR);
-    EXPECT_EQ(r.status(), 413) << r.last;
+    ASSERT_TRUE(r.send("POST /predict HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n\r\n"));
+    EXPECT_EQ(r.status(), 411) << r.last;
   }
   {  // multipart over the limit
     httplib::MultipartFormDataItems items = {
@@ -361,6 +359,7 @@ TEST(ServeHardening, FullQueueGets503AndHealthAnswersDuringInference) {
 TEST(ServeHardening, MalformedRequestsGet400NotA500) {
   ServerOptions o;
   o.max_body_bytes = 1u << 20;
+  o.read_timeout_s = 0.5;  // a body shorter than declared fails after this
   Running s(o);
   const std::string cp = io::camera_params_to_string(small_camera());
   const std::vector<std::string> raw = {
@@ -380,15 +379,19 @@ TEST(ServeHardening, MalformedRequestsGet400NotA500) {
   for (const auto& req : raw) {
     Raw r(s.port);
     ASSERT_TRUE(r.send(req));
-    if (req.find("Content-Length: 10\r\n\r\n{") != std::string::npos) ::shutdown(r.fd, SHUT_WR);
     const int st = r.status();
     EXPECT_TRUE(st >= 400 && st < 500) << st << " for " << req << "\n" << r.last;
   }
+  // No usable point: zero detections and a warning, as a crop that leaves none.
+  for (const json& none : {json{{"points", json::array()}}, json{{"points", {{1e300, 1e300, 1e300}}}}}) {
+    auto r = s.client().Post("/predict", none.dump(), "application/json");
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 200) << r->body;
+    EXPECT_TRUE(json::parse(r->body).contains("warnings")) << r->body;
+  }
   const std::vector<json> bodies = {
-      json{{"points", json::array()}},
       json{{"points", "x"}},
       json{{"points", {{1, 2, "a"}}}},
-      json{{"points", {{1e300, 1e300, 1e300}}}},
       json{{"points", {{0, 0, 1}}}, {"options", {{"min_members", -5}}}},
       json{{"points", {{0, 0, 1}}}, {"options", {{"bandwidth", -1}}}},
       json{{"points", {{0, 0, 1}}}, {"options", {{"visibility_threshold", "high"}}}},

@@ -219,9 +219,11 @@ TEST_F(TrainerTest, StaleTemporaryFilesAreRemovedAtStart) {
 
 TEST_F(TrainerTest, TwoUninterruptedRunsGiveTheSameWeights) {
   // The premise of an exact resume: the same options give the same weights.
-  // (The cache is shared: both runs read the same preprocessed samples.)
+  // Each run preprocesses into its own cache (RUN/cache), as two separate
+  // command-line runs would.
   auto run = [&](const std::string& name) {
     TrainOptions o = options(name);
+    o.cache_dir = "";
     o.max_steps = 4;
     train(o);
     return model::load_model(o.out_dir + "/last.ckpt");

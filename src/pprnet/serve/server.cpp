@@ -62,7 +62,19 @@ void check_png_size(const std::string& bytes, const std::string& what, const Cam
                "{} is {}x{} but the camera is {}x{}", what, w, h, cam.width, cam.height);
 }
 
+/// What the camera file parser leaves to its users: a usable size and
+/// intrinsics, and the size limit.
 void check_camera_size(const Camera& cam, const RequestLimits& limits) {
+  PPRNET_CHECK(cam.width >= 1 && cam.height >= 1, "the camera's size {}x{} is not positive",
+               cam.width, cam.height);
+  PPRNET_CHECK(std::isfinite(cam.fu) && std::isfinite(cam.fv) && cam.fu > 0 && cam.fv > 0 &&
+                   std::isfinite(cam.cu) && std::isfinite(cam.cv),
+               "the camera's intrinsics (fu {}, fv {}, cu {}, cv {}) must be finite, fu and fv > 0",
+               cam.fu, cam.fv, cam.cu, cam.cv);
+  PPRNET_CHECK(std::isfinite(cam.clip_start) && std::isfinite(cam.clip_end) &&
+                   cam.clip_start >= 0 && cam.clip_start < cam.clip_end,
+               "the camera's clip range [{}, {}] must be finite with 0 <= clip_start < clip_end",
+               cam.clip_start, cam.clip_end);
   if (static_cast<int64_t>(cam.width) * static_cast<int64_t>(cam.height) >
       limits.max_image_pixels)
     throw TooLarge(fmt::format("the camera is {}x{} pixels, over the limit of {} pixels",
@@ -102,6 +114,10 @@ std::string camera_text_from_json(const json& c) {
   for (const char* k : {"width", "height", "fu", "fv", "cu", "cv", "clip_start", "clip_end"}) {
     PPRNET_CHECK(c.contains(k), "\"camera\" lacks the field \"{}\"", k);
     PPRNET_CHECK(c[k].is_number(), "\"camera\".{} must be a number", k);
+    if (std::string(k) == "width" || std::string(k) == "height")
+      PPRNET_CHECK(c[k].is_number_integer() && c[k].get<int64_t>() >= 1 &&
+                       c[k].get<int64_t>() <= (int64_t{1} << 20),
+                   "\"camera\".{} must be an integer in 1..{}", k, int64_t{1} << 20);
     s << k << '\t' << fmt::format("{}", c[k].get<double>()) << '\n';
   }
   for (const auto& [k, n] : {std::pair<const char*, size_t>{"location", 3}, {"rotation", 4}}) {
@@ -242,6 +258,10 @@ Reply guarded(F&& f) {
     return error_reply(400, e.what());
   } catch (const std::bad_alloc&) {
     return error_reply(413, "the request needs more memory than the service has");
+  } catch (const std::invalid_argument& e) {  // a number parser given text
+    return error_reply(400, fmt::format("bad request: malformed value ({})", e.what()));
+  } catch (const std::out_of_range& e) {  // ... or a number out of its type's range
+    return error_reply(400, fmt::format("bad request: value out of range ({})", e.what()));
   } catch (const std::exception& e) {
     return error_reply(500, fmt::format("internal error: {}", e.what()));
   }
@@ -395,7 +415,11 @@ Reply handle_predict_json(const infer::Predictor& p, const infer::PredictOptions
         pc.points.emplace_back(q[0].get<float>(), q[1].get<float>(), q[2].get<float>());
       }
       pc.pixel.assign(pc.points.size(), -1);
-      return {200, infer::result_to_json(p.predict_cloud(std::move(pc), cam, o))};
+      const infer::PredictResult r = p.predict_cloud(std::move(pc), cam, o);
+      json reply = infer::result_to_json(r);
+      if (r.cloud_points == 0)
+        reply["warnings"] = json::array({"no finite point in the request: no detection"});
+      return {200, reply};
     }
     fail(
         "the request needs \"depth_png_base64\" (with \"camera\" or \"camera_params\") or "
@@ -602,6 +626,12 @@ httplib::Server::HandlerResponse PredictServer::Impl::pre_route(const httplib::R
     return HR::Handled;
   }
   const std::string te = req.get_header_value("Transfer-Encoding");
+  if (te.empty() && !req.has_header("Content-Length")) {
+    // RFC 9112 §6.3: such a request has no body (httplib would read to the
+    // connection's end, which a client that half-closes never sees answered).
+    send_reply(res, error_reply(411, "POST /predict needs a Content-Length or a chunked body"));
+    return HR::Handled;
+  }
   if (!te.empty() && te != "chunked") {
     send_reply(res, error_reply(400, fmt::format("unsupported Transfer-Encoding \"{}\"", te)));
     return HR::Handled;
