@@ -20,6 +20,17 @@ namespace pprnet::io {
 using nlohmann::json;
 
 json read_json_file(const std::string& path) {
+  // Regular files only, of a bounded size: a device or FIFO named as a JSON
+  // file (e.g. "list:/dev/zero" in an object description) would read forever.
+  constexpr std::uintmax_t kMaxJsonBytes = std::uintmax_t{1} << 30;  // 1 GiB
+  std::error_code ec;
+  const auto st = std::filesystem::status(path, ec);
+  PPRNET_CHECK(!ec && std::filesystem::exists(st), "{}: cannot open file ({})", path,
+               ec ? ec.message() : std::string("no such file"));
+  PPRNET_CHECK(std::filesystem::is_regular_file(st), "{}: not a regular file", path);
+  const std::uintmax_t size = std::filesystem::file_size(path, ec);
+  PPRNET_CHECK(!ec && size <= kMaxJsonBytes, "{}: {} bytes: larger than the {} bytes a JSON file may have",
+               path, ec ? 0 : size, kMaxJsonBytes);
   std::ifstream in(path, std::ios::binary);
   PPRNET_CHECK(in.good(), "{}: cannot open file ({})", path, std::strerror(errno));
   std::stringstream ss;
