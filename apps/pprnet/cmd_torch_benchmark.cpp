@@ -26,8 +26,8 @@ struct Args {
 void run(const Args& a) {
   namespace bm = pprnet::benchmark;
   bm::SileaneBenchmarkOptions o;
-  const bool all_given = !a.gt.empty() && !a.mesh.empty() && !a.poseutils.empty() &&
-                         !a.camera.empty();
+  const bool all_given =
+      !a.gt.empty() && !a.mesh.empty() && !a.poseutils.empty() && !a.camera.empty();
   if (!all_given) o.inputs = bm::sileane_inputs(a.data);
   if (!a.gt.empty()) o.inputs.gt_dir = a.gt;
   if (!a.mesh.empty()) o.inputs.mesh = a.mesh;
@@ -54,8 +54,8 @@ void run(const Args& a) {
   if (a.json)
     std::printf("%s\n", bm::to_json(rep).dump(2).c_str());
   else
-    std::printf("%s\nreport: %s/report.json, %s/table.md (%.0f s)\n",
-                bm::format_table(rep).c_str(), a.out.c_str(), a.out.c_str(), rep.wall_s);
+    std::printf("%s\nreport: %s/report.json, %s/table.md (%.0f s)\n", bm::format_table(rep).c_str(),
+                a.out.c_str(), a.out.c_str(), rep.wall_s);
 }
 
 void setup(CLI::App& root) {

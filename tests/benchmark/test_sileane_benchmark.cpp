@@ -20,7 +20,8 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path temp_root(const std::string& tag) {
-  const fs::path p = fs::temp_directory_path() / ("pprnet_bm_" + tag + "_" + std::to_string(::getpid()));
+  const fs::path p =
+      fs::temp_directory_path() / ("pprnet_bm_" + tag + "_" + std::to_string(::getpid()));
   fs::remove_all(p);
   fs::create_directories(p);
   return p;

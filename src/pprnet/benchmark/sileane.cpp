@@ -105,7 +105,8 @@ std::vector<std::string> render_piles(const SileaneBenchmarkOptions& o, const st
       r.existing = data::ExistingOutput::kAppend;
       ++done;
       if (o.progress) {
-        const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        const double el =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         const int total = o.seeds * static_cast<int>(files.size());
         std::fprintf(stderr, "\rrender %d/%d scenes, %.1f scenes/s, ETA %.0f s   ", done, total,
                      done / el, (total - done) * el / done);
@@ -195,11 +196,11 @@ SileaneBenchmarkReport run_sileane_benchmark(const SileaneBenchmarkOptions& opt)
     if (opt.input_occlusion)
       for (auto& sc : scenes) {  // "s<SEED>_<pile>" → the pile's own gt file, same poses
         const std::string pile = sc.name.substr(sc.name.find('_') + 1);
-        auto original = io::read_ground_truth(
-            (fs::path(opt.inputs.gt_dir) / (pile + ".json")).string());
+        auto original =
+            io::read_ground_truth((fs::path(opt.inputs.gt_dir) / (pile + ".json")).string());
         PPRNET_CHECK(original.size() == sc.gt.size(),
-                     "benchmark sileane: {} has {} instances, its render {}", pile,
-                     original.size(), sc.gt.size());
+                     "benchmark sileane: {} has {} instances, its render {}", pile, original.size(),
+                     sc.gt.size());
         sc.gt = std::move(original);
       }
     MethodScore m = score_results(scenes, pu, rep.strict_threshold, prefixes);
@@ -222,8 +223,9 @@ SileaneBenchmarkReport run_sileane_benchmark(const SileaneBenchmarkOptions& opt)
     for (int with_icp = 0; with_icp <= (opt.icp ? 1 : 0); ++with_icp) {
       infer::DatasetPredictOptions d;
       d.dataset_dir = scenes_dir;
-      d.out_dir = (fs::path(opt.out_dir) / fmt::format("pprnet-{}{}", cname, with_icp ? "-icp" : ""))
-                      .string();
+      d.out_dir =
+          (fs::path(opt.out_dir) / fmt::format("pprnet-{}{}", cname, with_icp ? "-icp" : ""))
+              .string();
       fs::remove_all(d.out_dir);
       d.predict = opt.predict;
       d.predict.icp = with_icp == 1;
@@ -273,8 +275,9 @@ std::string format_table(const SileaneBenchmarkReport& r) {
       r.piles, r.seeds, r.scenes, r.to_find,
       r.input_occlusion ? "the gt files' own occlusion rates" : "occlusion rates of our renders",
       r.threshold * 1000, r.strict_threshold * 1000, r.model);
-  s += fmt::format("| method | crop | AP (0.1 d) | per seed (mean ± sd) | AP ({:.2g} d) | ms / scene |\n",
-                   r.threshold > 0 ? 0.1 * r.strict_threshold / r.threshold : 0.0);
+  s += fmt::format(
+      "| method | crop | AP (0.1 d) | per seed (mean ± sd) | AP ({:.2g} d) | ms / scene |\n",
+      r.threshold > 0 ? 0.1 * r.strict_threshold / r.threshold : 0.0);
   s += "|---|---|---|---|---|---|\n";
   for (const auto& m : r.rows)
     s += fmt::format("| {} (ours) | {} | **{:.3f}** | {:.3f} ± {:.3f} | {:.3f} | {:.0f} |\n",

@@ -79,8 +79,8 @@ struct SileaneBenchmarkOptions {
   /// Crops tried with the model (default: empty-bin, none). The
   /// oracle-segmentation crop is refused: no user has it.
   std::vector<data::CropSpec> crops;
-  bool icp = true;  ///< also every crop with ICP
-  bool ppf = true;  ///< the PPF baseline (plain and + ICP) with the first crop
+  bool icp = true;              ///< also every crop with ICP
+  bool ppf = true;              ///< the PPF baseline (plain and + ICP) with the first crop
   double strict_factor = 0.02;  ///< strict threshold / diameter (> 0)
   /// Which instances are to be found (occlusion ≤ 0.5): by the occlusion
   /// rates of the input gt files (Siléane's own, default: their protocol on
@@ -107,7 +107,7 @@ struct MethodScore {
 struct SileaneBenchmarkReport {
   std::string model;
   int piles = 0, seeds = 0, scenes = 0;
-  int to_find = 0;  ///< instances with occlusion ≤ 0.5, over every render
+  int to_find = 0;              ///< instances with occlusion ≤ 0.5, over every render
   bool input_occlusion = true;  ///< rates of the input gt files (else recomputed)
   double threshold = 0, strict_threshold = 0;  ///< metres
   std::vector<MethodScore> rows;

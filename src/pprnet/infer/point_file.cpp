@@ -1,10 +1,11 @@
 #include "pprnet/infer/point_file.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/io/binary_scalar.h"
 
 #include <algorithm>
-#include <charconv>
 #include <cctype>
+#include <charconv>
 #include <cstdint>
 #include <cstring>
 #include <fstream>
@@ -28,68 +29,7 @@ std::vector<std::string> split(const std::string& line) {
   return out;
 }
 
-// Scalar type: size in bytes, kind 'i' signed, 'u' unsigned, 'f' float.
-struct ScalarType {
-  int size = 0;
-  char kind = 0;
-};
-
-bool ply_type(const std::string& t, ScalarType& out) {
-  static const struct {
-    const char* name;
-    ScalarType type;
-  } table[] = {
-      {"char", {1, 'i'}},  {"int8", {1, 'i'}},    {"uchar", {1, 'u'}},  {"uint8", {1, 'u'}},
-      {"short", {2, 'i'}}, {"int16", {2, 'i'}},   {"ushort", {2, 'u'}}, {"uint16", {2, 'u'}},
-      {"int", {4, 'i'}},   {"int32", {4, 'i'}},   {"uint", {4, 'u'}},   {"uint32", {4, 'u'}},
-      {"float", {4, 'f'}}, {"float32", {4, 'f'}}, {"double", {8, 'f'}}, {"float64", {8, 'f'}}};
-  for (const auto& e : table)
-    if (t == e.name) {
-      out = e.type;
-      return true;
-    }
-  return false;
-}
-
-double decode(const char* p, const ScalarType& t, bool big_endian) {
-  unsigned char b[8];
-  std::memcpy(b, p, t.size);
-  if (big_endian) std::reverse(b, b + t.size);
-  switch (t.kind) {
-    case 'f':
-      if (t.size == 4) {
-        float v;
-        std::memcpy(&v, b, 4);
-        return v;
-      } else {
-        double v;
-        std::memcpy(&v, b, 8);
-        return v;
-      }
-    case 'i':
-      if (t.size == 1) return static_cast<int8_t>(b[0]);
-      if (t.size == 2) {
-        int16_t v;
-        std::memcpy(&v, b, 2);
-        return v;
-      } else {
-        int32_t v;
-        std::memcpy(&v, b, 4);
-        return v;
-      }
-    default:
-      if (t.size == 1) return b[0];
-      if (t.size == 2) {
-        uint16_t v;
-        std::memcpy(&v, b, 2);
-        return v;
-      } else {
-        uint32_t v;
-        std::memcpy(&v, b, 4);
-        return v;
-      }
-  }
-}
+using io::ScalarType;
 
 /// A whole-token integer (nothing trailing).
 int64_t strict_int(const std::string& tok, const std::string& where, size_t line) {
@@ -98,8 +38,8 @@ int64_t strict_int(const std::string& tok, const std::string& where, size_t line
   const char* e = b + tok.size();
   if (b != e && *b == '+') ++b;
   const auto r = std::from_chars(b, e, v);
-  PPRNET_CHECK(r.ec == std::errc() && r.ptr == e && b != e,
-               "{}: header line {}: bad integer '{}'", where, line, tok);
+  PPRNET_CHECK(r.ec == std::errc() && r.ptr == e && b != e, "{}: header line {}: bad integer '{}'",
+               where, line, tok);
   return v;
 }
 
@@ -172,8 +112,8 @@ std::vector<Vec3f> parse_ply_points(const std::string& bytes, const std::string&
         continue;
       }
       ScalarType t;
-      PPRNET_CHECK(w.size() == 3 && ply_type(w[1], t), "{}: header line {}: bad property '{}'",
-                   where, i + 1, lines[i]);
+      PPRNET_CHECK(w.size() == 3 && io::ply_scalar_type(w[1], t),
+                   "{}: header line {}: bad property '{}'", where, i + 1, lines[i]);
       elements.back().props.emplace_back(w[2], t);
     } else {
       fail("{}: header line {}: unknown keyword '{}'", where, i + 1, w[0]);
@@ -221,8 +161,8 @@ std::vector<Vec3f> parse_ply_points(const std::string& bytes, const std::string&
         const std::string& tok = w[a == 0 ? ix : a == 1 ? iy : iz];
         char* end = nullptr;
         const double d = std::strtod(tok.c_str(), &end);  // accepts nan / inf
-        PPRNET_CHECK(end != tok.c_str() && *end == '\0', "{}: vertex {}: bad number '{}'", where,
-                     k, tok);
+        PPRNET_CHECK(end != tok.c_str() && *end == '\0', "{}: vertex {}: bad number '{}'", where, k,
+                     tok);
         p[a] = static_cast<float>(d);
       }
       out.push_back(p);
@@ -255,9 +195,10 @@ std::vector<Vec3f> parse_ply_points(const std::string& bytes, const std::string&
     const bool be = format == kBE;
     for (int64_t k = 0; k < v.count; ++k) {
       const char* r = bytes.data() + pos + rec * static_cast<size_t>(k);
-      out.emplace_back(static_cast<float>(decode(r + offset[ix], v.props[ix].second, be)),
-                       static_cast<float>(decode(r + offset[iy], v.props[iy].second, be)),
-                       static_cast<float>(decode(r + offset[iz], v.props[iz].second, be)));
+      out.emplace_back(
+          static_cast<float>(io::decode_scalar(r + offset[ix], v.props[ix].second, be)),
+          static_cast<float>(io::decode_scalar(r + offset[iy], v.props[iy].second, be)),
+          static_cast<float>(io::decode_scalar(r + offset[iz], v.props[iz].second, be)));
     }
   }
   return out;
@@ -375,9 +316,10 @@ std::vector<Vec3f> parse_pcd_points(const std::string& bytes, const std::string&
     out.reserve(static_cast<size_t>(n));
     for (int64_t k = 0; k < n; ++k) {
       const char* r = bytes.data() + body + rec * static_cast<size_t>(k);
-      out.emplace_back(static_cast<float>(decode(r + offset[col[0]], st(col[0]), false)),
-                       static_cast<float>(decode(r + offset[col[1]], st(col[1]), false)),
-                       static_cast<float>(decode(r + offset[col[2]], st(col[2]), false)));
+      out.emplace_back(
+          static_cast<float>(io::decode_scalar(r + offset[col[0]], st(col[0]), false)),
+          static_cast<float>(io::decode_scalar(r + offset[col[1]], st(col[1]), false)),
+          static_cast<float>(io::decode_scalar(r + offset[col[2]], st(col[2]), false)));
     }
   } else {
     fail("{}: DATA '{}' is not supported (ascii or binary)", where, data);

@@ -29,8 +29,9 @@ json read_json_file(const std::string& path) {
                ec ? ec.message() : std::string("no such file"));
   PPRNET_CHECK(std::filesystem::is_regular_file(st), "{}: not a regular file", path);
   const std::uintmax_t size = std::filesystem::file_size(path, ec);
-  PPRNET_CHECK(!ec && size <= kMaxJsonBytes, "{}: {} bytes: larger than the {} bytes a JSON file may have",
-               path, ec ? 0 : size, kMaxJsonBytes);
+  PPRNET_CHECK(!ec && size <= kMaxJsonBytes,
+               "{}: {} bytes: larger than the {} bytes a JSON file may have", path, ec ? 0 : size,
+               kMaxJsonBytes);
   std::ifstream in(path, std::ios::binary);
   PPRNET_CHECK(in.good(), "{}: cannot open file ({})", path, std::strerror(errno));
   std::stringstream ss;

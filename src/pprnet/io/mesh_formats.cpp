@@ -1,6 +1,7 @@
 #include "pprnet/io/mesh_formats.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/io/binary_scalar.h"
 
 #include <algorithm>
 #include <charconv>
@@ -14,7 +15,9 @@
 namespace pprnet::io {
 namespace {
 
-bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\v' || c == '\f'; }
+bool is_space(char c) {
+  return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\v' || c == '\f';
+}
 
 // Whitespace-separated tokens of [pos, end) of a buffer.
 class Tokens {
@@ -77,69 +80,11 @@ std::string shown(std::string_view tok) {
 // PLY
 // ---------------------------------------------------------------------------
 
-struct PlyType {
-  int size = 0;
-  char kind = 0;  // 'i' signed, 'u' unsigned, 'f' float
-};
-
-bool ply_type(std::string_view t, PlyType& out) {
-  static const struct {
-    const char* name;
-    PlyType type;
-  } table[] = {
-      {"char", {1, 'i'}},  {"int8", {1, 'i'}},    {"uchar", {1, 'u'}},  {"uint8", {1, 'u'}},
-      {"short", {2, 'i'}}, {"int16", {2, 'i'}},   {"ushort", {2, 'u'}}, {"uint16", {2, 'u'}},
-      {"int", {4, 'i'}},   {"int32", {4, 'i'}},   {"uint", {4, 'u'}},   {"uint32", {4, 'u'}},
-      {"float", {4, 'f'}}, {"float32", {4, 'f'}}, {"double", {8, 'f'}}, {"float64", {8, 'f'}}};
-  for (const auto& e : table)
-    if (t == e.name) {
-      out = e.type;
-      return true;
-    }
-  return false;
-}
-
-double decode_scalar(const char* p, const PlyType& t, bool big_endian) {
-  unsigned char b[8];
-  std::memcpy(b, p, static_cast<size_t>(t.size));
-  if (big_endian) std::reverse(b, b + t.size);
-  if (t.kind == 'f') {
-    if (t.size == 4) {
-      float v;
-      std::memcpy(&v, b, 4);
-      return v;
-    }
-    double v;
-    std::memcpy(&v, b, 8);
-    return v;
-  }
-  if (t.kind == 'i') {
-    if (t.size == 1) return static_cast<int8_t>(b[0]);
-    if (t.size == 2) {
-      int16_t v;
-      std::memcpy(&v, b, 2);
-      return v;
-    }
-    int32_t v;
-    std::memcpy(&v, b, 4);
-    return v;
-  }
-  if (t.size == 1) return b[0];
-  if (t.size == 2) {
-    uint16_t v;
-    std::memcpy(&v, b, 2);
-    return v;
-  }
-  uint32_t v;
-  std::memcpy(&v, b, 4);
-  return v;
-}
-
 struct PlyProperty {
   std::string name;
   bool is_list = false;
-  PlyType type;        // scalar, or the list's item type
-  PlyType count_type;  // list only
+  ScalarType type;        // scalar, or the list's item type
+  ScalarType count_type;  // list only
 };
 
 struct PlyElement {
@@ -153,12 +98,16 @@ class PlyReader {
  public:
   PlyReader(const std::string& bytes, size_t body, bool ascii, bool big_endian,
             const std::string& where)
-      : bytes_(bytes), pos_(body), ascii_(ascii), be_(big_endian), tokens_(bytes, body),
+      : bytes_(bytes),
+        pos_(body),
+        ascii_(ascii),
+        be_(big_endian),
+        tokens_(bytes, body),
         where_(where) {}
 
   size_t remaining() const { return ascii_ ? tokens_.remaining() : bytes_.size() - pos_; }
 
-  double value(const PlyType& t, const std::string& element, uint64_t record) {
+  double value(const ScalarType& t, const std::string& element, uint64_t record) {
     if (ascii_) {
       std::string_view tok;
       if (!tokens_.next(tok))
@@ -184,9 +133,10 @@ class PlyReader {
            c);
     const double per_item = ascii_ ? 2.0 : p.type.size;
     if (c * per_item > static_cast<double>(remaining()) + 1)
-      fail("{}: element '{}' record {}: list '{}' has {} items, more than the rest of the file "
-           "holds (truncated or corrupt)",
-           where_, element, record, p.name, c);
+      fail(
+          "{}: element '{}' record {}: list '{}' has {} items, more than the rest of the file "
+          "holds (truncated or corrupt)",
+          where_, element, record, p.name, c);
     return static_cast<uint64_t>(c);
   }
 
@@ -267,8 +217,8 @@ RawMesh parse_ply_mesh(const std::string& bytes, const std::string& where) {
       PlyElement e;
       e.name = std::string(w[1]);
       int64_t c = -1;
-      PPRNET_CHECK(to_int64(w[2], c) && c >= 0, "{}: header line {}: bad element count '{}'",
-                   where, lineno, shown(w[2]));
+      PPRNET_CHECK(to_int64(w[2], c) && c >= 0, "{}: header line {}: bad element count '{}'", where,
+                   lineno, shown(w[2]));
       e.count = static_cast<uint64_t>(c);
       elements.push_back(std::move(e));
     } else if (w[0] == "property") {
@@ -277,13 +227,13 @@ RawMesh parse_ply_mesh(const std::string& bytes, const std::string& where) {
       PlyProperty p;
       if (w.size() == 5 && w[1] == "list") {
         p.is_list = true;
-        PPRNET_CHECK(ply_type(w[2], p.count_type) && p.count_type.kind != 'f' &&
-                         ply_type(w[3], p.type),
+        PPRNET_CHECK(ply_scalar_type(w[2], p.count_type) && p.count_type.kind != 'f' &&
+                         ply_scalar_type(w[3], p.type),
                      "{}: header line {}: bad list property", where, lineno);
         p.name = std::string(w[4]);
       } else {
-        PPRNET_CHECK(w.size() == 3 && ply_type(w[1], p.type), "{}: header line {}: bad property",
-                     where, lineno);
+        PPRNET_CHECK(w.size() == 3 && ply_scalar_type(w[1], p.type),
+                     "{}: header line {}: bad property", where, lineno);
         p.name = std::string(w[2]);
       }
       elements.back().props.push_back(std::move(p));
