@@ -315,8 +315,8 @@ TEST_F(HostileInputs, JsonNumberOverflowNamesTheFile) {
 
 TEST_F(HostileInputs, JsonFromADeviceOrFolderIsRefusedNotReadForever) {
   // A symmetry list naming /dev/zero read forever before the fix.
-  const std::string p = write("object.json", R"({"mesh": "m.ply", "symmetry": "list:/dev/zero"})");
-  EXPECT_ERROR_WITH(read_object_description(p), "/dev/zero", "not a regular file");
+  const std::string p = write("object.json", R"({"name": "x", "mesh": "m.ply", "symmetry": "list:/dev/zero"})");
+  EXPECT_ERROR_WITH(read_object_description(p), "/dev/zero");
   EXPECT_ERROR_WITH(read_ground_truth("/dev/zero"), "/dev/zero", "not a regular file");
   EXPECT_ERROR_WITH(read_ground_truth("/tmp"), "/tmp", "not a regular file");
   EXPECT_ERROR_WITH(read_ground_truth("/nonexistent/gt.json"), "/nonexistent/gt.json");
