@@ -279,12 +279,20 @@ TEST(ServeHardening, ImageSizesAreCheckedFromThePngHeader) {
   r = reply({{"depth_png_base64", base64_encode(png_header(65, 48))}, {"camera_params", cp}});
   EXPECT_EQ(r.status, 400) << r.body.dump();
   EXPECT_NE(r.body["error"].get<std::string>().find("65x48"), std::string::npos);
+  // A valid camera (within io's 2^26-pixel camera limit) over the service's
+  // image limit: 413. A camera beyond io's limit is an invalid camera: 400.
   Camera big = cam;
+  big.width = big.height = 8000;
+  big.cu = big.cv = 4000;
+  r = reply({{"depth_png_base64", base64_encode(png_header(8000, 8000))},
+             {"camera_params", io::camera_params_to_string(big)}});
+  EXPECT_EQ(r.status, 413) << r.body.dump();
   big.width = big.height = 20000;
   big.cu = big.cv = 10000;
   r = reply({{"depth_png_base64", base64_encode(png_header(20000, 20000))},
              {"camera_params", io::camera_params_to_string(big)}});
-  EXPECT_EQ(r.status, 413) << r.body.dump();
+  EXPECT_EQ(r.status, 400) << r.body.dump();
+  EXPECT_NE(r.body["error"].get<std::string>().find("exceeds the limit"), std::string::npos);
   const auto [w, h] = png_header_size(png_header(640, 480), "x");
   EXPECT_EQ(w, 640u);
   EXPECT_EQ(h, 480u);
