@@ -7,6 +7,8 @@
 
 #include <gtest/gtest.h>
 
+#include "test_errors.h"
+
 #include <chrono>
 #include <cstring>
 #include <functional>
@@ -14,22 +16,7 @@
 namespace pprnet::infer {
 namespace {
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
-
-#define EXPECT_ERROR_WITH(call, ...)                                                   \
-  do {                                                                                  \
-    const std::string msg_ = error_of([&] { (void)(call); });                           \
-    ASSERT_FALSE(msg_.empty()) << #call " did not throw";                               \
-    for (const std::string& part_ : std::initializer_list<std::string>{__VA_ARGS__})                                      \
-      EXPECT_NE(msg_.find(part_), std::string::npos) << "'" << part_ << "' not in: " << msg_; \
-  } while (0)
+using pprnet::test_errors::error_of;
 
 std::string le_floats(std::initializer_list<float> v) {
   std::string s;

@@ -11,6 +11,8 @@
 #include "pprnet/io/scene_io.h"
 
 #include <gtest/gtest.h>
+
+#include "test_errors.h"
 #include <zlib.h>
 
 #include <sys/wait.h>
@@ -48,24 +50,7 @@ class HostileInputs : public ::testing::Test {
   fs::path dir_;
 };
 
-/// The message of the pprnet::Error `f` throws ("" when it does not throw;
-/// any other exception fails the test).
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
-
-#define EXPECT_ERROR_WITH(call, ...)                                                   \
-  do {                                                                                  \
-    const std::string msg_ = error_of([&] { (void)(call); });                           \
-    ASSERT_FALSE(msg_.empty()) << #call " did not throw";                               \
-    for (const std::string& part_ : std::initializer_list<std::string>{__VA_ARGS__})                                      \
-      EXPECT_NE(msg_.find(part_), std::string::npos) << "'" << part_ << "' not in: " << msg_; \
-  } while (0)
+using pprnet::test_errors::error_of;
 
 template <typename T>
 void put_be(std::string& s, T v) {
