@@ -2,6 +2,7 @@
 #pragma once
 
 #include "pprnet/geometry/types.h"
+#include "model/tiny_config.h"
 #include "pprnet/model/net_config.h"
 
 #include <torch/torch.h>
@@ -9,32 +10,6 @@
 #include <random>
 
 namespace pprnet::model::testing {
-
-/// A tiny two-level MSG/SSG network on 64 points (fast to run).
-inline NetConfig tiny_config(int64_t num_classes = 1, int64_t npoints = 64) {
-  NetConfig c;
-  c.preset = "tiny";
-  c.npoints = npoints;
-  c.num_classes = num_classes;
-  SALevel a;
-  a.npoint = 32;
-  a.radius = {60, 120};
-  a.nsample = {8, 8};
-  a.mlps = {{8, 8}, {8, 16}};
-  SALevel b;
-  b.npoint = 8;
-  b.radius = {250};
-  b.nsample = {8};
-  b.mlps = {{16, 16}};
-  c.sa = {a, b};
-  c.fp = {{16, 16}, {16}};
-  c.semantic_head = {8, 8};
-  c.translation_head = {8, 8};
-  c.rotation_head = {8, 8};
-  c.visibility_head = {8};
-  c.validate();
-  return c;
-}
 
 /// B clouds of N points uniform in a 0.2 m cube (metres), float32.
 inline torch::Tensor random_cloud(int64_t B, int64_t N, uint64_t seed = 1) {

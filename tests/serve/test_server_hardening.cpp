@@ -8,6 +8,8 @@
 #include "pprnet/serve/server.h"
 
 #include <gtest/gtest.h>
+
+#include "model/tiny_config.h"
 #include <httplib.h>
 #include <netinet/in.h>
 #include <poll.h>
@@ -26,29 +28,7 @@ namespace {
 using nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
-model::NetConfig tiny_config() {
-  model::NetConfig c;
-  c.preset = "tiny";
-  c.npoints = 64;
-  model::SALevel a;
-  a.npoint = 32;
-  a.radius = {60, 120};
-  a.nsample = {8, 8};
-  a.mlps = {{8, 8}, {8, 16}};
-  model::SALevel b;
-  b.npoint = 8;
-  b.radius = {250};
-  b.nsample = {8};
-  b.mlps = {{16, 16}};
-  c.sa = {a, b};
-  c.fp = {{16, 16}, {16}};
-  c.semantic_head = {8, 8};
-  c.translation_head = {8, 8};
-  c.rotation_head = {8, 8};
-  c.visibility_head = {8};
-  c.validate();
-  return c;
-}
+using model::testing::tiny_config;
 
 infer::Predictor& predictor() {
   static infer::Predictor* p = [] {
