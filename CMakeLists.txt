@@ -13,6 +13,7 @@ option(PPRNET_BUILD_TESTS "Build the GoogleTest suites" ${PPRNET_TOP_LEVEL})
 option(PPRNET_BUILD_BENCH "Build the Google Benchmark programs" ${PPRNET_TOP_LEVEL})
 option(PPRNET_WITH_TORCH "Build the network, training and inference (needs LibTorch)" ON)
 option(PPRNET_INSTALL "Generate the install rules (cmake --install)" ${PPRNET_TOP_LEVEL})
+option(PPRNET_TCMALLOC "Link the pprnet program with tcmalloc (libgoogle-perftools-dev)" ON)
 set(PPRNET_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
     "Reference data for tests (tests skip where it is absent)")
 
@@ -75,6 +76,21 @@ add_executable(pprnet ${PPRNET_CLI_SOURCES})
 target_include_directories(pprnet PRIVATE ${PROJECT_SOURCE_DIR}/apps/pprnet)
 target_link_libraries(pprnet PRIVATE ${PPRNET_ALL_MODULES} CLI11::CLI11)
 pprnet_warnings(pprnet)
+# glibc's malloc hands every tensor above its mmap threshold back to the
+# kernel when freed, so each training step page-faults its activations in
+# again (a third of the step in system time); tcmalloc keeps them. A
+# fast-preset training step: 116 → 94 ms per sample from the allocator alone,
+# 49 ms with the oneDNN convolutions (docs/performance.md).
+if(PPRNET_TCMALLOC)
+  find_library(PPRNET_TCMALLOC_LIB NAMES tcmalloc_minimal libtcmalloc_minimal.so.4)
+  if(PPRNET_TCMALLOC_LIB)
+    target_link_libraries(pprnet PRIVATE ${PPRNET_TCMALLOC_LIB})
+    message(STATUS "pprnet: linking the program with ${PPRNET_TCMALLOC_LIB}")
+  else()
+    message(WARNING "pprnet: tcmalloc not found (apt-get install libgoogle-perftools-dev); "
+                    "training runs about 20 % slower with glibc's malloc")
+  endif()
+endif()
 
 include(PprnetInstall)
 
@@ -90,6 +106,12 @@ if(PPRNET_BUILD_TESTS)
                      ${PROJECT_SOURCE_DIR})
   endif()
   add_subdirectory(tests/fuzz)
+  if(PPRNET_WITH_TORCH)
+    # The CLI's own recipes, end to end (shell: they kill and resume processes).
+    add_test(NAME cli_fit_resume
+             COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/fit_resume.sh $<TARGET_FILE:pprnet>)
+    set_tests_properties(cli_fit_resume PROPERTIES TIMEOUT 600 LABELS cli)
+  endif()
 endif()
 if(PPRNET_BUILD_BENCH)
   pprnet_benchmarks()

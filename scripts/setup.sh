@@ -11,6 +11,7 @@ cd "$(dirname "$0")/.."
 PACKAGES=(
   build-essential cmake pkg-config git python3
   libtorch-dev libopenblas0-openmp libgloo-dev
+  libgoogle-perftools-dev
   libeigen3-dev
   libbullet-dev libbullet-extras-dev
   libembree-dev

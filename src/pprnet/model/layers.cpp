@@ -40,6 +40,17 @@ void for_each_chunk(int64_t total, int64_t len, const Fn& fn) {
   });
 }
 
+/// h [B, Cin, L] → [B, Cout, L] through the 1x1 convolution W [Cout, Cin]
+/// (+ bias [Cout] when defined). torch::conv1d runs on oneDNN on CPU (cuDNN
+/// on CUDA), forward and backward: on this machine's 2 cores a fast-preset
+/// training step took half the time of the same layers as torch::matmul
+/// (W · X folded into one GEMM by transposing copies of X and of the result
+/// at every layer, and the BN and ReLU passes then ran on strided tensors);
+/// docs/performance.md, "Training step".
+torch::Tensor conv1x1(const torch::Tensor& h, const torch::Tensor& W, const torch::Tensor& bias) {
+  return torch::conv1d(h, W.unsqueeze(2), bias);
+}
+
 }  // namespace
 
 const PointOps& point_ops(ops::Backend b) {
@@ -109,8 +120,7 @@ torch::Tensor SharedMLPImpl::layers(torch::Tensor h, bool fold) {
     const int64_t cin = conv->options.in_channels();
     torch::Tensor W = conv->weight.view({cout, cin});
     if (i >= bns_.size()) {  // last, linear layer
-      h = torch::matmul(W, h);
-      if (conv->bias.defined()) h = h + conv->bias.view({1, cout, 1});
+      h = conv1x1(h, W, conv->bias);
       continue;
     }
     auto& bn = bns_[i];
@@ -119,10 +129,9 @@ torch::Tensor SharedMLPImpl::layers(torch::Tensor h, bool fold) {
       torch::Tensor s = bn->weight / torch::sqrt(bn->running_var + bn->options.eps());
       torch::Tensor Wf = W * s.unsqueeze(1);
       torch::Tensor bf = bn->bias - s * bn->running_mean;
-      h = torch::matmul(Wf, h);
-      h.add_(bf.view({1, cout, 1}));
+      h = conv1x1(h, Wf, bf);
     } else {
-      h = bn->forward(torch::matmul(W, h));
+      h = bn->forward(conv1x1(h, W, torch::Tensor()));
     }
     h.relu_();
   }

@@ -24,10 +24,10 @@ namespace pprnet::model {
 /// features [B, C, N]). Each layer is conv (no bias) + BN + ReLU, except the
 /// last one when `last_linear` (conv with bias, nothing after: head outputs).
 ///
-/// The 1x1 convolutions are computed as one matrix product per batch element
-/// (W [Cout, Cin] · X [Cin, L]); weights are stored as Conv1d weights
-/// [Cout, Cin, 1] under the names convI.weight / bnI.*. In eval mode the BN
-/// is folded into the product (one pass over the output instead of three).
+/// The 1x1 convolutions run as torch::conv1d on [B, C, L] (oneDNN on CPU,
+/// cuDNN on CUDA); weights are stored as Conv1d weights [Cout, Cin, 1] under
+/// the names convI.weight / bnI.*. In eval mode the BN is folded into the
+/// convolution (one pass over the output instead of three).
 struct SharedMLPOptions {
   int64_t in_channels = 0;
   std::vector<int64_t> widths;  ///< output width of each layer
