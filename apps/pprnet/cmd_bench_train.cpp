@@ -11,6 +11,7 @@
 // (peak at batch 2b − peak at batch b) / b.
 // Two processes run with one intra-op thread each (OMP_NUM_THREADS=1), one
 // process with all cores; scaling = two-process samples/s / one-process.
+#include "child_process.h"
 #include "command.h"
 #include "pprnet/core/error.h"
 
@@ -20,20 +21,13 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
-#include <cstring>
 #include <filesystem>
 #include <memory>
 #include <random>
 #include <string>
 #include <vector>
 
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/resource.h>
-#include <sys/wait.h>
 #include <unistd.h>
-
-extern char** environ;
 
 namespace {
 
@@ -50,34 +44,11 @@ struct Args {
   bool keep = false;
 };
 
-std::string self_exe() { return fs::read_symlink("/proc/self/exe").string(); }
+using pprnet::cli::self_exe;
 
 pid_t spawn(const std::vector<std::string>& args, const std::vector<std::string>& extra_env,
             const std::string& log) {
-  std::vector<std::string> env;
-  for (char** e = environ; *e != nullptr; ++e) {
-    const std::string s(*e);
-    bool replaced = false;
-    for (const auto& x : extra_env)
-      if (s.substr(0, s.find('=')) == x.substr(0, x.find('='))) replaced = true;
-    if (!replaced) env.push_back(s);
-  }
-  env.insert(env.end(), extra_env.begin(), extra_env.end());
-  std::vector<char*> envp, argv;
-  for (auto& e : env) envp.push_back(e.data());
-  envp.push_back(nullptr);
-  std::vector<std::string> a = args;
-  for (auto& x : a) argv.push_back(x.data());
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-  posix_spawn_file_actions_adddup2(&fa, 1, 2);
-  pid_t pid = -1;
-  const int rc = posix_spawn(&pid, a[0].c_str(), &fa, nullptr, argv.data(), envp.data());
-  posix_spawn_file_actions_destroy(&fa);
-  PPRNET_CHECK(rc == 0, "bench train: cannot start {}: {}", a[0], std::strerror(rc));
-  return pid;
+  return pprnet::cli::spawn_child(args, extra_env, log);
 }
 
 struct RunResult {
@@ -128,11 +99,9 @@ RunResult run_trainers(const fs::path& tmp, const std::string& data,
   RunResult res;
   bool ok = true;
   for (pid_t pid : pids) {
-    int status = 0;
-    struct rusage ru {};
-    if (::wait4(pid, &status, 0, &ru) != pid || !WIFEXITED(status) || WEXITSTATUS(status) != 0)
-      ok = false;
-    res.peak_rss_mb = std::max(res.peak_rss_mb, static_cast<double>(ru.ru_maxrss) / 1024.0);
+    const pprnet::cli::ChildExit e = pprnet::cli::wait_child(pid);
+    ok = ok && e.ok;
+    res.peak_rss_mb = std::max(res.peak_rss_mb, e.peak_rss_mb);
   }
   res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   PPRNET_CHECK(ok, "bench train: a trainer process failed ({} ranks, preset {}); see {}", ranks,
@@ -150,10 +119,7 @@ void run(const Args& a) {
     const pid_t pid = spawn({self_exe(), "generate", "--part", a.part, "--out", data, "--scenes",
                              std::to_string(a.scenes), "--seed", "5", "--force"},
                             {}, (tmp / "generate.log").string());
-    int status = 0;
-    PPRNET_CHECK(::waitpid(pid, &status, 0) == pid && WIFEXITED(status) &&
-                     WEXITSTATUS(status) == 0,
-                 "bench train: generating the data failed; see {}",
+    PPRNET_CHECK(pprnet::cli::wait_child(pid).ok, "bench train: generating the data failed; see {}",
                  (tmp / "generate.log").string());
   }
   nlohmann::json out = nlohmann::json::object();

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 
 namespace pprnet::train {
@@ -32,7 +33,7 @@ void line(ImageRGB8& img, double x0, double y0, double x1, double y1,
 }  // namespace
 
 ImageRGB8 plot_curves(const std::vector<CurveSeries>& series, const std::string& title, int W,
-                      int H) {
+                      int H, const CurveAxes& axes) {
   ImageRGB8 img(W, H, 3, 255);
   const int left = 70, right = 20, top = 30, bottom = 45;
   const int pw = W - left - right, ph = H - top - bottom;
@@ -40,7 +41,9 @@ ImageRGB8 plot_curves(const std::vector<CurveSeries>& series, const std::string&
   double ymin = xmin, ymax = -xmin;
   for (const auto& s : series)
     for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
-      if (!(s.y[i] > 0) || !std::isfinite(s.y[i]) || !std::isfinite(s.x[i])) continue;
+      if (!(s.y[i] > 0 || (!axes.log_y && s.y[i] == 0)) || !std::isfinite(s.y[i]) ||
+          !std::isfinite(s.x[i]))
+        continue;
       xmin = std::min(xmin, s.x[i]);
       xmax = std::max(xmax, s.x[i]);
       ymin = std::min(ymin, s.y[i]);
@@ -53,19 +56,31 @@ ImageRGB8 plot_curves(const std::vector<CurveSeries>& series, const std::string&
     return img;
   }
   if (xmax == xmin) xmax = xmin + 1;
-  double ly0 = std::floor(std::log10(ymin)), ly1 = std::ceil(std::log10(ymax));
-  if (ly1 == ly0) ly1 = ly0 + 1;
   auto X = [&](double x) { return left + (x - xmin) / (xmax - xmin) * pw; };
-  auto Y = [&](double y) { return top + ph - (std::log10(y) - ly0) / (ly1 - ly0) * ph; };
-  // Grid and y labels at each decade (and 2, 5 within it when there are few).
-  for (int d = static_cast<int>(ly0); d <= static_cast<int>(ly1); ++d) {
-    for (double m : {1.0, 2.0, 5.0}) {
-      const double v = m * std::pow(10.0, d);
-      if (std::log10(v) > ly1 + 1e-9) break;
-      const double y = Y(v);
-      line(img, left, y, left + pw, y, grey);
-      if (m == 1.0 || ly1 - ly0 <= 2)
-        render::draw_text(img, 4, static_cast<int>(y) - 3, fmt::format("{:.3g}", v), black);
+  std::function<double(double)> Y;
+  if (axes.log_y) {
+    double ly0 = std::floor(std::log10(ymin)), ly1 = std::ceil(std::log10(ymax));
+    if (ly1 == ly0) ly1 = ly0 + 1;
+    Y = [=](double y) { return top + ph - (std::log10(y) - ly0) / (ly1 - ly0) * ph; };
+    // Grid and y labels at each decade (and 2, 5 within it when there are few).
+    for (int d = static_cast<int>(ly0); d <= static_cast<int>(ly1); ++d) {
+      for (double m : {1.0, 2.0, 5.0}) {
+        const double v = m * std::pow(10.0, d);
+        if (std::log10(v) > ly1 + 1e-9) break;
+        const double y = Y(v);
+        line(img, left, y, left + pw, y, grey);
+        if (m == 1.0 || ly1 - ly0 <= 2)
+          render::draw_text(img, 4, static_cast<int>(y) - 3, fmt::format("{:.3g}", v), black);
+      }
+    }
+  } else {
+    const double y1 = std::max(1.0, ymax);
+    Y = [=](double y) { return top + ph - y / y1 * ph; };
+    for (int i = 0; i <= 10; ++i) {
+      const double v = y1 * i / 10.0;
+      line(img, left, Y(v), left + pw, Y(v), grey);
+      if (i % 2 == 0)
+        render::draw_text(img, 4, static_cast<int>(Y(v)) - 3, fmt::format("{:.2g}", v), black);
     }
   }
   // X ticks: 5 intervals.
@@ -77,7 +92,8 @@ ImageRGB8 plot_curves(const std::vector<CurveSeries>& series, const std::string&
     render::draw_text(img, static_cast<int>(x) - render::text_width(lab) / 2, top + ph + 8, lab,
                       black);
   }
-  render::draw_text(img, left + pw / 2 - 12, H - 16, "STEP", black);
+  render::draw_text(img, left + pw / 2 - render::text_width(axes.x_label) / 2, H - 16,
+                    axes.x_label, black);
   line(img, left, top, left, top + ph, black);
   line(img, left, top + ph, left + pw, top + ph, black);
   // Series and legend.
@@ -86,7 +102,7 @@ ImageRGB8 plot_curves(const std::vector<CurveSeries>& series, const std::string&
     bool have_prev = false;
     double px = 0, py = 0;
     for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
-      if (!(s.y[i] > 0) || !std::isfinite(s.y[i])) continue;
+      if (!(s.y[i] > 0 || (!axes.log_y && s.y[i] == 0)) || !std::isfinite(s.y[i])) continue;
       const double x = X(s.x[i]), y = Y(s.y[i]);
       if (have_prev) line(img, px, py, x, y, s.colour, 2);
       else set_px(img, static_cast<int>(x), static_cast<int>(y), s.colour);
@@ -102,8 +118,8 @@ ImageRGB8 plot_curves(const std::vector<CurveSeries>& series, const std::string&
 }
 
 void write_curve_png(const std::string& path, const std::vector<CurveSeries>& series,
-                     const std::string& title) {
-  io::write_png_rgb(path, plot_curves(series, title));
+                     const std::string& title, const CurveAxes& axes) {
+  io::write_png_rgb(path, plot_curves(series, title, 800, 500, axes));
 }
 
 }  // namespace pprnet::train

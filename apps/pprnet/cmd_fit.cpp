@@ -1,0 +1,712 @@
+// pprnet fit — from a CAD mesh (or library parts) to a model with its card,
+// in one resumable command with a wall-time budget.
+//
+// A recipe of stages, each the real pprnet command run as a child process
+// (its log under WORK/logs/), the state in WORK/fit.json after every step:
+//
+//   data   generate training / validation / held-out test heaps (three
+//          seeds never shared), their statistics;
+//   train  rounds of `pprnet train` (data-parallel ranks on this machine's
+//          cores), each followed by the validation AP of its checkpoint (the
+//          time-to-AP curve); the round whose checkpoint scores best on
+//          validation is the model. The learning-rate schedule is fitted to
+//          the budget after the first round has measured the epoch time;
+//   tune   the inference settings (visibility threshold, cluster size) that
+//          score best on validation → OUT/inference.json;
+//   eval   the model with those settings on the test heaps (Siléane
+//          protocol; empty-bin and no crop, with and without ICP) and its
+//          latency;
+//   card   OUT/README.md, fit.json, the curves.
+//
+// Killed at any point, the same command picks up at the stage, round and
+// checkpoint where it stopped (a finished stage is never redone); the wall
+// time of every session is summed. A changed option against an existing
+// WORK is refused with the option named (--restart starts over).
+#include "child_process.h"
+#include "command.h"
+
+#include "pprnet/core/error.h"
+#include "pprnet/io/json_io.h"
+#include "pprnet/train/curve_plot.h"
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using pprnet::cli::self_exe;
+
+struct Args {
+  std::vector<std::string> parts;
+  std::string mesh, units = "m", symmetry = "none", poseutils, name;
+  std::string out, work;
+  double hours = 2.0;
+  int train_scenes = 600, val_scenes = 60, test_scenes = 100, max_instances = 60;
+  uint64_t seed = 31;
+  std::string preset = "fast", physics = "default", init_from;
+  int batch = 8, ranks = 0;
+  double lr = 1e-3;
+  double round_minutes = 10;
+  bool restart = false;
+  bool no_icp = false;
+  std::string command;  ///< the options as given (the card's "Reproduce")
+};
+
+using Clock = std::chrono::steady_clock;
+
+std::string hms(double s) {
+  s = std::max(0.0, s);
+  const int h = static_cast<int>(s / 3600), m = static_cast<int>(std::fmod(s, 3600) / 60),
+            x = static_cast<int>(std::fmod(s, 60));
+  return fmt::format("{}:{:02d}:{:02d}", h, m, x);
+}
+
+std::string tail_of(const std::string& path, int lines) {
+  std::ifstream in(path);
+  std::vector<std::string> all;
+  for (std::string l; std::getline(in, l);) {
+    const auto cr = l.rfind('\r');  // keep the last state of a progress line
+    all.push_back(cr == std::string::npos ? l : l.substr(cr + 1));
+  }
+  std::string s;
+  for (size_t i = all.size() > size_t(lines) ? all.size() - lines : 0; i < all.size(); ++i)
+    s += "  | " + all[i] + "\n";
+  return s;
+}
+
+class Fit {
+ public:
+  explicit Fit(Args a) : a_(std::move(a)) {}
+  void run();
+
+ private:
+  // --- state ---------------------------------------------------------------
+  json config() const;
+  void load_or_init();
+  void save();
+  double elapsed() const {
+    return base_elapsed_ + std::chrono::duration<double>(Clock::now() - t0_).count();
+  }
+  double budget() const { return a_.hours * 3600.0; }
+
+  // --- children ------------------------------------------------------------
+  /// Runs `pprnet ARGS...` with its log in WORK/logs/LOG.log; throws naming
+  /// the stage and the log's last lines when it fails.
+  void child(const std::string& what, const std::string& log, std::vector<std::string> args,
+             std::vector<std::string> env = {});
+  void children(const std::string& what, const std::string& log,
+                const std::vector<std::vector<std::string>>& args,
+                const std::vector<std::vector<std::string>>& env);
+  std::string child_json(const std::string& what, const std::string& log,
+                         std::vector<std::string> args);
+  void progress(bool final_line = false);
+  static void poll(void* self) { static_cast<Fit*>(self)->progress(); }
+
+  // --- stages ----------------------------------------------------------------
+  void stage_data();
+  void stage_train();
+  void stage_tune();
+  void stage_eval();
+  void stage_card();
+  double val_ap(const std::string& ckpt, const std::string& tag,
+                const std::vector<std::string>& extra, json* full = nullptr);
+  std::vector<std::string> object_flags() const;
+  int ranks() const;
+
+  Args a_;
+  fs::path work_, out_;
+  json st_;
+  double base_elapsed_ = 0;
+  Clock::time_point t0_ = Clock::now();
+  std::string stage_ = "start", detail_;
+  std::string watch_dir_;  ///< data: folder whose gt/ is counted
+  int watch_total_ = 0;
+  fs::path watch_metrics_;  ///< train: metrics.jsonl followed
+  bool tty_ = ::isatty(2) != 0;
+  Clock::time_point last_line_{};
+};
+
+std::vector<std::string> Fit::object_flags() const {
+  std::vector<std::string> f;
+  for (const auto& p : a_.parts) f.insert(f.end(), {"--part", p});
+  if (!a_.mesh.empty()) {
+    f.insert(f.end(), {"--mesh", fs::absolute(a_.mesh).string(), "--units", a_.units,
+                       "--symmetry", a_.symmetry});
+    if (!a_.poseutils.empty()) f.insert(f.end(), {"--poseutils", fs::absolute(a_.poseutils).string()});
+  }
+  return f;
+}
+
+int Fit::ranks() const {
+  if (a_.ranks > 0) return a_.ranks;
+  const long cores = ::sysconf(_SC_NPROCESSORS_ONLN);
+  return static_cast<int>(std::clamp<long>(cores, 1, 2));
+}
+
+json Fit::config() const {
+  // What the data and the training depend on: a change means another fit.
+  return {{"parts", a_.parts},          {"mesh", a_.mesh},
+          {"units", a_.units},          {"symmetry", a_.symmetry},
+          {"poseutils", a_.poseutils},  {"train_scenes", a_.train_scenes},
+          {"val_scenes", a_.val_scenes}, {"test_scenes", a_.test_scenes},
+          {"max_instances", a_.max_instances}, {"seed", a_.seed},
+          {"preset", a_.preset},        {"physics", a_.physics},
+          {"init_from", a_.init_from},  {"batch", a_.batch},
+          {"lr", a_.lr},                {"hours", a_.hours}};
+}
+
+void Fit::load_or_init() {
+  const fs::path state = work_ / "fit.json";
+  if (a_.restart && fs::exists(work_)) {
+    std::fprintf(stderr, "fit: --restart: removing %s\n", work_.c_str());
+    fs::remove_all(work_);
+  }
+  fs::create_directories(work_ / "logs");
+  if (fs::exists(state)) {
+    st_ = pprnet::io::read_json_file(state.string());
+    const json old = st_.value("config", json::object()), now = config();
+    for (const auto& [k, v] : now.items())
+      PPRNET_CHECK(old.contains(k) && old[k] == v,
+                   "fit: {} was started with {} = {}, not {}: the same options resume it "
+                   "(or --restart starts over, or --work another folder)",
+                   work_.string(), k, old.contains(k) ? old[k].dump() : "(unset)", v.dump());
+    base_elapsed_ = st_.value("elapsed_s", 0.0);
+    std::fprintf(stderr, "fit: resuming %s after %s (stage %s)\n", work_.c_str(),
+                 hms(base_elapsed_).c_str(), st_.value("stage", "data").c_str());
+  } else {
+    st_ = {{"version", 1}, {"config", config()}, {"elapsed_s", 0.0}, {"stage", "data"},
+           {"rounds", json::array()}, {"stage_s", json::object()}, {"command", a_.command}};
+  }
+}
+
+void Fit::save() {
+  st_["elapsed_s"] = elapsed();
+  pprnet::io::write_json_file((work_ / "fit.json").string(), st_);
+}
+
+void Fit::progress(bool final_line) {
+  std::string what = detail_;
+  if (!watch_dir_.empty()) {
+    std::error_code ec;
+    int n = 0;
+    for (auto it = fs::directory_iterator(fs::path(watch_dir_) / "gt", ec);
+         !ec && it != fs::directory_iterator(); it.increment(ec))
+      ++n;
+    what += fmt::format(" {}/{} scenes", n, watch_total_);
+  }
+  if (!watch_metrics_.empty()) {
+    std::ifstream in(watch_metrics_);
+    std::string line, last_step, last_epoch;
+    while (std::getline(in, line))
+      (line.find("\"kind\":\"epoch\"") != std::string::npos ? last_epoch : last_step) = line;
+    try {
+      if (!last_step.empty()) {
+        const json j = json::parse(last_step);
+        what += fmt::format(" | epoch {} step {} loss {:.2f} ({:.1f} samples/s)",
+                            j.value("epoch", 0), j.value("step", 0), j.value("loss", 0.0),
+                            j.value("samples_per_s", 0.0));
+      }
+      if (!last_epoch.empty())
+        what += fmt::format(" val loss {:.2f}", json::parse(last_epoch).value("val_loss", 0.0));
+    } catch (const std::exception&) {  // a line being written
+    }
+  }
+  const double e = elapsed();
+  const std::string line = fmt::format("fit [{}] {} elapsed, {} left of the budget |{}", stage_,
+                                       hms(e), hms(budget() - e), what);
+  const auto now = Clock::now();
+  if (tty_) {
+    std::fprintf(stderr, "\r\033[K%s%s", line.c_str(), final_line ? "\n" : "");
+  } else if (final_line || now - last_line_ > std::chrono::seconds(60)) {
+    std::fprintf(stderr, "%s\n", line.c_str());
+    last_line_ = now;
+  }
+  std::fflush(stderr);
+}
+
+void Fit::children(const std::string& what, const std::string& log,
+                   const std::vector<std::vector<std::string>>& args,
+                   const std::vector<std::vector<std::string>>& env) {
+  const std::string path = (work_ / "logs" / (log + ".log")).string();
+  {
+    std::ofstream l(path, std::ios::app);
+    for (const auto& a : args) {
+      l << "$ pprnet";
+      for (const auto& x : a) l << ' ' << x;
+      l << '\n';
+    }
+  }
+  std::vector<pid_t> pids;
+  for (size_t i = 0; i < args.size(); ++i) {
+    std::vector<std::string> full{self_exe()};
+    full.insert(full.end(), args[i].begin(), args[i].end());
+    pids.push_back(pprnet::cli::spawn_child(full, i < env.size() ? env[i] : std::vector<std::string>{},
+                                            path));
+  }
+  std::string failed;
+  for (pid_t pid : pids) {
+    const auto e = pprnet::cli::wait_child(pid, &Fit::poll, this, 2.0);
+    if (!e.ok && failed.empty()) failed = pprnet::cli::describe(e);
+  }
+  if (!failed.empty()) {
+    progress(true);
+    pprnet::fail("fit: {} failed ({}); the command can be rerun to resume. Last lines of {}:\n{}",
+                 what, failed, path, tail_of(path, 6));
+  }
+}
+
+void Fit::child(const std::string& what, const std::string& log, std::vector<std::string> args,
+                std::vector<std::string> env) {
+  children(what, log, {std::move(args)}, {std::move(env)});
+}
+
+std::string Fit::child_json(const std::string& what, const std::string& log,
+                            std::vector<std::string> args) {
+  const fs::path out = work_ / "logs" / (log + ".json");
+  const std::string path = (work_ / "logs" / (log + ".log")).string();
+  std::vector<std::string> full{self_exe()};
+  full.insert(full.end(), args.begin(), args.end());
+  const pid_t pid = pprnet::cli::spawn_child(full, {}, path, out.string());
+  const auto e = pprnet::cli::wait_child(pid, &Fit::poll, this, 2.0);
+  PPRNET_CHECK(e.ok, "fit: {} failed ({}). Last lines of {}:\n{}", what, pprnet::cli::describe(e),
+               path, tail_of(path, 6));
+  std::ifstream in(out);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// ---------------------------------------------------------------------------
+void Fit::stage_data() {
+  struct Set {
+    const char* name;
+    int scenes;
+    uint64_t seed;
+  };
+  const Set sets[] = {{"train", a_.train_scenes, a_.seed},
+                      {"val", a_.val_scenes, a_.seed + 1},
+                      {"test", a_.test_scenes, a_.seed + 2}};
+  const auto t = Clock::now();
+  for (const auto& s : sets) {
+    const fs::path dir = work_ / s.name;
+    const fs::path done = dir / fmt::format(".complete-{}-{}", s.scenes, s.seed);
+    if (fs::exists(done)) continue;
+    stage_ = std::string("data ") + s.name;
+    watch_dir_ = dir.string();
+    watch_total_ = s.scenes;
+    std::vector<std::string> args{"generate"};
+    const auto obj = object_flags();
+    args.insert(args.end(), obj.begin(), obj.end());
+    args.insert(args.end(), {"--pile", "bulk", "--out", dir.string(), "--scenes",
+                             std::to_string(s.scenes), "--seed", std::to_string(s.seed),
+                             "--max-instances", std::to_string(a_.max_instances), "--prefix",
+                             s.name, "--physics", a_.physics, "--append"});
+    child(fmt::format("generating the {} heaps", s.name), "generate-" + std::string(s.name), args);
+    std::ofstream(done.string()) << "ok\n";
+    save();
+  }
+  watch_dir_.clear();
+  stage_ = "data stats";
+  json stats = json::object();
+  for (const auto& s : sets)
+    stats[s.name] = json::parse(child_json("dataset statistics", "stats-" + std::string(s.name),
+                                           {"dataset", "stats", (work_ / s.name).string(), "--json"}));
+  st_["data_stats"] = stats;
+  st_["stage_s"]["data"] =
+      st_["stage_s"].value("data", 0.0) + std::chrono::duration<double>(Clock::now() - t).count();
+  st_["stage"] = "train";
+  save();
+}
+
+double Fit::val_ap(const std::string& ckpt, const std::string& tag,
+                   const std::vector<std::string>& extra, json* full) {
+  const fs::path pred = work_ / ("pred-val-" + tag);
+  std::vector<std::string> args{"predict", "--model", ckpt, "--dataset", (work_ / "val").string(),
+                                "--crop", "empty-bin", "--out", pred.string(), "--force",
+                                "--quiet", "--no-pick-order"};
+  args.insert(args.end(), extra.begin(), extra.end());
+  child("predicting the validation heaps", "predict-val", args);
+  const json r = json::parse(child_json(
+      "evaluating on the validation heaps", "eval-val",
+      {"eval", "--gt", (work_ / "val" / "gt").string(), "--results", pred.string(), "--poseutils",
+       (work_ / "val" / "poseutils.json").string(), "--json"}));
+  fs::remove_all(pred);
+  if (full != nullptr) *full = r;
+  return r.value("AP", 0.0);
+}
+
+void Fit::stage_train() {
+  const fs::path run = work_ / "run";
+  const int R = ranks();
+  const int steps_per_epoch = std::max(1, a_.train_scenes / (a_.batch * R));
+  // Time kept for tune + eval + card: predictions of the validation grid and
+  // of the test heaps (plain, ICP, no crop) at about 0.2 / 0.8 s per scene.
+  const double reserve = 120 + a_.val_scenes * 0.25 * 9 + a_.test_scenes * 1.5;
+  st_["reserve_s"] = reserve;
+  auto& rounds = st_["rounds"];
+  int epochs_done = rounds.empty() ? 0 : rounds.back().value("epochs", 0);
+  const auto t = Clock::now();
+  for (int r = static_cast<int>(rounds.size());; ++r) {
+    const double left = budget() - reserve - elapsed();
+    const double epoch_s = st_.value("epoch_s", 0.0);
+    if (r > 0 && (left < std::max(60.0, epoch_s) || epoch_s <= 0)) break;
+    int target;
+    if (r == 0) {
+      target = 2;  // a short first round measures the epoch time
+    } else {
+      const int fit_in = static_cast<int>(left / epoch_s);
+      const int per_round = std::max(1, static_cast<int>(a_.round_minutes * 60 / epoch_s));
+      target = epochs_done + std::min(fit_in, per_round);
+      if (!st_.contains("decay_epochs")) {
+        // The whole schedule in the budget: the rate falls 0.7× five times.
+        const int total = epochs_done + fit_in;
+        st_["planned_epochs"] = total;
+        st_["decay_epochs"] = std::max(1, total / 6);
+      }
+      if (target <= epochs_done) break;
+    }
+    const int decay = st_.value("decay_epochs", 1000);
+    stage_ = fmt::format("train round {}", r + 1);
+    watch_metrics_ = run / "metrics.jsonl";
+    detail_.clear();
+    const auto rt = Clock::now();
+    std::vector<std::vector<std::string>> args, env;
+    const int port = 22000 + static_cast<int>(::getpid() % 20000);
+    const bool resume = fs::exists(run / "last.ckpt");
+    for (int k = 0; k < R; ++k) {
+      std::vector<std::string> x{"train", "--data", (work_ / "train").string(), "--val",
+                                 (work_ / "val").string(), "--out", run.string(), "--epochs",
+                                 std::to_string(target), "--batch", std::to_string(a_.batch),
+                                 "--lr", fmt::format("{}", a_.lr), "--decay-epochs",
+                                 std::to_string(decay), "--crop", "empty-bin", "--workers", "1",
+                                 "--seed", std::to_string(a_.seed)};
+      if (resume) x.push_back("--resume");
+      else {
+        x.insert(x.end(), {"--preset", a_.preset});
+        if (!a_.init_from.empty()) x.insert(x.end(), {"--init-from", a_.init_from});
+      }
+      if (R > 1)
+        x.insert(x.end(), {"--world-size", std::to_string(R), "--rank", std::to_string(k),
+                           "--master", fmt::format("127.0.0.1:{}", port)});
+      args.push_back(x);
+      env.push_back({fmt::format("OMP_NUM_THREADS={}", R > 1 ? 1 : 2)});
+    }
+    children(fmt::format("training round {}", r + 1), "train", args, env);
+    const double round_s = std::chrono::duration<double>(Clock::now() - rt).count();
+    if (target > epochs_done && r == 0) st_["epoch_s"] = round_s / (target - epochs_done);
+    else if (target > epochs_done)  // a running mean, weighted by epochs
+      st_["epoch_s"] = 0.5 * st_.value("epoch_s", 0.0) + 0.5 * round_s / (target - epochs_done);
+    epochs_done = target;
+    watch_metrics_.clear();
+    // The round's checkpoint on validation: the time-to-AP curve.
+    stage_ = fmt::format("train round {} validation", r + 1);
+    const double ap = val_ap((run / "last.ckpt").string(), "round", {});
+    json row = {{"round", r + 1},
+                {"epochs", target},
+                {"steps", target * steps_per_epoch},
+                {"elapsed_s", elapsed()},
+                {"val_ap", ap}};
+    std::ifstream mf(run / "metrics.jsonl");
+    for (std::string line; std::getline(mf, line);)
+      if (line.find("\"kind\":\"epoch\"") != std::string::npos) {
+        const json j = json::parse(line, nullptr, false);
+        if (!j.is_discarded()) row["val_loss"] = j.value("val_loss", 0.0);
+      }
+    rounds.push_back(row);
+    if (ap >= st_.value("best_val_ap", -1.0)) {
+      st_["best_val_ap"] = ap;
+      st_["best_round"] = r + 1;
+      fs::copy_file(run / "last.ckpt", work_ / "best-ap.ckpt.tmp",
+                    fs::copy_options::overwrite_existing);
+      fs::rename(work_ / "best-ap.ckpt.tmp", work_ / "best-ap.ckpt");
+    }
+    detail_ = fmt::format(" round {}: val AP {:.3f} (best {:.3f})", r + 1, ap,
+                          st_.value("best_val_ap", 0.0));
+    st_["stage_s"]["train"] = st_["stage_s"].value("train", 0.0) +
+                              std::chrono::duration<double>(Clock::now() - rt).count();
+    save();
+    progress(true);
+  }
+  (void)t;
+  detail_.clear();
+  st_["stage"] = "tune";
+  save();
+}
+
+void Fit::stage_tune() {
+  const auto t = Clock::now();
+  const std::string ckpt = (work_ / "best-ap.ckpt").string();
+  json grid = st_.value("tune_grid", json::array());
+  const double vis[] = {0.1, 0.2, 0.35};
+  const int members[] = {10, 20, 40};
+  size_t i = 0;
+  for (double v : vis)
+    for (int m : members) {
+      if (i++ < grid.size()) continue;  // measured before a restart
+      stage_ = fmt::format("tune {}/9", i);
+      const double ap = val_ap(ckpt, "tune",
+                               {"--visibility-threshold", fmt::format("{}", v), "--min-members",
+                                std::to_string(m)});
+      grid.push_back({{"visibility_threshold", v}, {"min_members", m}, {"val_ap", ap}});
+      st_["tune_grid"] = grid;
+      save();
+    }
+  json best = grid[0];
+  for (const auto& g : grid)
+    if (g["val_ap"].get<double>() > best["val_ap"].get<double>()) best = g;
+  st_["inference"] = best;
+  st_["stage_s"]["tune"] = std::chrono::duration<double>(Clock::now() - t).count();
+  st_["stage"] = "eval";
+  save();
+}
+
+void Fit::stage_eval() {
+  const auto t = Clock::now();
+  fs::create_directories(out_);
+  // The model: the checkpoint that scored best on validation.
+  fs::copy_file(work_ / "best-ap.ckpt", out_ / "model.ckpt.tmp",
+                fs::copy_options::overwrite_existing);
+  fs::rename(out_ / "model.ckpt.tmp", out_ / "model.ckpt");
+  const json& inf = st_["inference"];
+  pprnet::io::write_json_file(
+      (out_ / "inference.json").string(),
+      {{"visibility_threshold", inf["visibility_threshold"]},
+       {"min_members", inf["min_members"]},
+       {"chosen_on", "validation heaps (seed " + std::to_string(a_.seed + 1) + "), Siléane AP"}});
+  const std::vector<std::string> flags{
+      "--visibility-threshold", fmt::format("{}", inf["visibility_threshold"].get<double>()),
+      "--min-members", std::to_string(inf["min_members"].get<int>())};
+  json ev = st_.value("eval", json::object());
+  struct Run {
+    const char* key;
+    const char* crop;
+    bool icp;
+  };
+  std::vector<Run> runs{{"empty-bin", "empty-bin", false}, {"none", "none", false}};
+  if (!a_.no_icp) runs.push_back({"empty-bin+icp", "empty-bin", true});
+  for (const auto& r : runs) {
+    if (ev.contains(r.key)) continue;
+    stage_ = std::string("eval ") + r.key;
+    const fs::path pred = work_ / (std::string("pred-test-") + r.key);
+    std::vector<std::string> args{"predict", "--model", (out_ / "model.ckpt").string(),
+                                  "--dataset", (work_ / "test").string(), "--crop", r.crop,
+                                  "--out", pred.string(), "--force", "--quiet"};
+    args.insert(args.end(), flags.begin(), flags.end());
+    if (r.icp) args.push_back("--icp");
+    child(std::string("predicting the test heaps (") + r.key + ")", "predict-test", args);
+    ev[r.key] = json::parse(child_json(
+        "evaluating on the test heaps", "eval-test",
+        {"eval", "--gt", (work_ / "test" / "gt").string(), "--results", pred.string(),
+         "--poseutils", (work_ / "test" / "poseutils.json").string(), "--json"}));
+    ev[r.key].erase("scenes");  // the per-scene table stays in the work folder
+    st_["eval"] = ev;
+    save();
+  }
+  if (!st_.contains("latency")) {
+    stage_ = "eval latency";
+    std::vector<std::string> args{"bench", "predict", "--model", (out_ / "model.ckpt").string(),
+                                  "--dataset", (work_ / "test").string(), "--scenes", "5",
+                                  "--crop", "empty-bin", "--json"};
+    st_["latency"] = json::parse(child_json("timing the model", "latency", args));
+  }
+  st_["stage_s"]["eval"] = std::chrono::duration<double>(Clock::now() - t).count();
+  st_["stage"] = "card";
+  save();
+}
+
+void Fit::stage_card() {
+  stage_ = "card";
+  const json& ev = st_["eval"];
+  const auto ap = [&](const char* k) {
+    return ev.contains(k) ? fmt::format("{:.3f}", ev[k].value("AP", 0.0)) : std::string("—");
+  };
+  // Time-to-AP picture.
+  pprnet::train::CurveSeries s{"validation AP", {20, 90, 200}, {}, {}};
+  for (const auto& r : st_["rounds"]) {
+    s.x.push_back(r["elapsed_s"].get<double>() / 60.0);
+    s.y.push_back(r["val_ap"].get<double>());
+  }
+  pprnet::train::CurveAxes axes;
+  axes.x_label = "WALL TIME (MIN)";
+  axes.log_y = false;
+  pprnet::train::write_curve_png((out_ / "time-to-ap.png").string(), {s},
+                                 "Validation AP against wall time (pprnet fit)", axes);
+  if (fs::exists(work_ / "run" / "curve.png"))
+    fs::copy_file(work_ / "run" / "curve.png", out_ / "curve.png",
+                  fs::copy_options::overwrite_existing);
+
+  const std::string name = a_.name.empty() ? out_.filename().string() : a_.name;
+  std::string what = a_.mesh.empty() ? "" : fmt::format("mesh `{}` ({}, symmetry `{}`)",
+                                                        fs::path(a_.mesh).filename().string(),
+                                                        a_.units, a_.symmetry);
+  for (const auto& p : a_.parts) what += (what.empty() ? "" : ", ") + fmt::format("`{}`", p);
+  std::string md;
+  md += fmt::format("# {} — made by `pprnet fit`\n\n", name);
+  md += fmt::format("Object(s): {}. {} class(es).\n\n", what,
+                    a_.parts.empty() ? 1 : a_.parts.size());
+  md += fmt::format(
+      "**Wall time, from nothing to this card: {}** (budget {:.2f} h) on this machine "
+      "({} cores; `pprnet fit` with {} training rank(s)).\n\n",
+      hms(elapsed()), a_.hours, ::sysconf(_SC_NPROCESSORS_ONLN), ranks());
+  md += "| stage | wall time |\n|---|---|\n";
+  for (const char* k : {"data", "train", "tune", "eval"})
+    md += fmt::format("| {} | {} |\n", k, hms(st_["stage_s"].value(k, 0.0)));
+  md += "\n## Test (held-out heaps, Siléane protocol: occlusion ≤ 0.5, 0.1 × diameter)\n\n";
+  md += fmt::format("{} scenes of seed {}, never used in training or tuning.\n\n", a_.test_scenes,
+                    a_.seed + 2);
+  md += "| crop | AP | AP + ICP |\n|---|---|---|\n";
+  md += fmt::format("| empty-bin (what a user has) | {} | {} |\n", ap("empty-bin"),
+                    ap("empty-bin+icp"));
+  md += fmt::format("| none | {} | |\n", ap("none"));
+  if (ev.contains("empty-bin") && ev["empty-bin"].contains("classes")) {
+    md += "\nPer class (empty-bin, no ICP):\n\n| class | AP |\n|---|---|\n";
+    for (const auto& [c, e] : ev["empty-bin"]["classes"].items())
+      md += fmt::format("| {} | {:.3f} |\n", c, e.value("AP", 0.0));
+  }
+  if (st_.contains("latency")) {
+    const json& l = st_["latency"];
+    md += fmt::format("\nLatency (`pprnet bench predict`, 5 test scenes): {:.0f} ms end to end per "
+                      "scene, network {:.0f} ms.\n",
+                      l.value("end_to_end_ms", 0.0), l.value("network_ms", 0.0));
+  }
+  md += "\n## Time to AP (validation heaps, empty-bin crop, after each training round)\n\n";
+  md += "![time to AP](time-to-ap.png)\n\n| round | epochs | steps | wall time | val loss | val AP |\n"
+        "|---|---|---|---|---|---|\n";
+  for (const auto& r : st_["rounds"])
+    md += fmt::format("| {} | {} | {} | {} | {:.2f} | {:.3f} |\n", r["round"].get<int>(),
+                      r["epochs"].get<int>(), r["steps"].get<int>(),
+                      hms(r["elapsed_s"].get<double>()), r.value("val_loss", 0.0),
+                      r["val_ap"].get<double>());
+  md += fmt::format("\nThe model is round {}'s checkpoint (best validation AP).\n",
+                    st_.value("best_round", 0));
+  const json& inf = st_["inference"];
+  md += fmt::format(
+      "\n## Inference settings (chosen on validation, `inference.json`)\n\n"
+      "`--visibility-threshold {} --min-members {}` (validation AP {:.3f}; grid of "
+      "visibility 0.1/0.2/0.35 × cluster size 10/20/40).\n",
+      inf["visibility_threshold"].get<double>(), inf["min_members"].get<int>(),
+      inf["val_ap"].get<double>());
+  md += fmt::format(
+      "\n## Data and training\n\n"
+      "Bulk heaps (`generate --pile bulk`, 1…{} parts, structured-light sensor, per-cycle "
+      "empty-bin captures): {} training (seed {}), {} validation (seed {}), {} test (seed {}) "
+      "scenes; physics `{}`. Preset `{}`, batch {} per rank, Adam lr {} decayed 0.7× every {} "
+      "epochs, empty-bin crop with a quarter of the scenes uncropped{}. Training curve: "
+      "curve.png.\n",
+      a_.max_instances, a_.train_scenes, a_.seed, a_.val_scenes, a_.seed + 1, a_.test_scenes,
+      a_.seed + 2, a_.physics, a_.preset, a_.batch, a_.lr, st_.value("decay_epochs", 0),
+      a_.init_from.empty() ? "" : fmt::format(", started from `{}`", a_.init_from));
+  md += fmt::format("\nReproduce: `pprnet fit {}`\n", st_.value("command", std::string()));
+  pprnet::io::write_file_atomic((out_ / "README.md").string(), md);
+  json summary = st_;
+  summary.erase("tune_grid");
+  pprnet::io::write_json_file((out_ / "fit.json").string(), summary);
+  st_["stage"] = "done";
+  save();
+  progress(true);
+  std::printf(
+      "pprnet fit: %s in %s\n  test AP (empty-bin) %s, with ICP %s, no crop %s\n"
+      "  best validation AP %.3f (round %d)\n  model %s, card %s\n",
+      name.c_str(), hms(elapsed()).c_str(), ap("empty-bin").c_str(), ap("empty-bin+icp").c_str(),
+      ap("none").c_str(), st_.value("best_val_ap", 0.0), st_.value("best_round", 0),
+      (out_ / "model.ckpt").c_str(), (out_ / "README.md").c_str());
+}
+
+void Fit::run() {
+  PPRNET_CHECK(!a_.parts.empty() || !a_.mesh.empty(), "fit: give --mesh FILE or --part NAME");
+  PPRNET_CHECK(a_.parts.empty() || a_.mesh.empty(), "fit: give --mesh or --part, not both");
+  PPRNET_CHECK(a_.hours > 0 && a_.hours <= 1000, "fit: --hours must be in (0, 1000] (got {})",
+               a_.hours);
+  out_ = a_.out;
+  work_ = a_.work.empty() ? fs::path("work") / "fit" / out_.filename() : fs::path(a_.work);
+  load_or_init();
+  save();
+  for (;;) {
+    const std::string s = st_.value("stage", "data");
+    if (s == "data") stage_data();
+    else if (s == "train") stage_train();
+    else if (s == "tune") stage_tune();
+    else if (s == "eval") stage_eval();
+    else if (s == "card") stage_card();
+    else break;
+  }
+  if (st_.value("stage", "") == "done" && stage_ != "card")
+    std::printf("pprnet fit: %s is complete (card %s); --restart starts over\n", work_.c_str(),
+                (out_ / "README.md").c_str());
+}
+
+void setup(CLI::App& root) {
+  auto* cmd = pprnet::cli::subcommand(
+      root, "fit",
+      "From a mesh (or library parts) to a model with its card: data, training, tuning and "
+      "evaluation in one resumable command with a wall-time budget");
+  auto a = std::make_shared<Args>();
+  cmd->add_option("--part", a->parts, "Library part (repeatable: a mixed bin, one class each)");
+  cmd->add_option("--mesh", a->mesh, "The part's mesh (PLY/OBJ/STL)")->check(CLI::ExistingFile);
+  cmd->add_option("--units", a->units, "Units of --mesh: m or mm")->capture_default_str();
+  cmd->add_option("--symmetry", a->symmetry,
+                  "Symmetry of --mesh: none | cyclic:N[:axis] | dihedral:N[:axis] | "
+                  "revolution[:axis] | revolution-flip[:axis]")
+      ->capture_default_str();
+  cmd->add_option("--poseutils", a->poseutils, "poseutils.json for --mesh")->check(CLI::ExistingFile);
+  cmd->add_option("--out", a->out, "Model folder (model.ckpt, README.md card, figures)")->required();
+  cmd->add_option("--work", a->work, "Work folder (data, runs, logs; default work/fit/NAME)");
+  cmd->add_option("--name", a->name, "The model's name on its card (default: --out's name)");
+  cmd->add_option("--hours", a->hours, "Wall-time budget of the whole fit")->capture_default_str();
+  cmd->add_option("--train-scenes", a->train_scenes)->check(pprnet::cli::scene_count())->capture_default_str();
+  cmd->add_option("--val-scenes", a->val_scenes)->check(pprnet::cli::scene_count())->capture_default_str();
+  cmd->add_option("--test-scenes", a->test_scenes)->check(pprnet::cli::scene_count())->capture_default_str();
+  cmd->add_option("--max-instances", a->max_instances, "Parts per heap cycle")
+      ->check(CLI::Range(1, 1000))
+      ->capture_default_str();
+  cmd->add_option("--seed", a->seed, "Training data seed (validation +1, test +2)")
+      ->check(pprnet::cli::seed_check())
+      ->capture_default_str();
+  cmd->add_option("--preset", a->preset, "Network preset")
+      ->check(CLI::IsMember({"fast", "paper"}))
+      ->capture_default_str();
+  cmd->add_option("--physics", a->physics, "generate --physics")->capture_default_str();
+  cmd->add_option("--init-from", a->init_from, "Start from this checkpoint's weights")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--batch", a->batch, "Samples per step and rank")
+      ->check(CLI::Range(2, 256))
+      ->capture_default_str();
+  cmd->add_option("--lr", a->lr)->check(CLI::PositiveNumber)->capture_default_str();
+  cmd->add_option("--ranks", a->ranks, "Training processes (0: one per core, at most 2)")
+      ->check(CLI::Range(0, 64));
+  cmd->add_option("--round-minutes", a->round_minutes,
+                  "Training time between two validation APs (the time-to-AP curve)")
+      ->check(CLI::Range(1.0, 600.0))
+      ->capture_default_str();
+  cmd->add_flag("--no-icp", a->no_icp, "Skip the ICP evaluation");
+  cmd->add_flag("--restart", a->restart, "Remove the work folder and start over");
+  cmd->callback([a, cmd] {
+    Args x = *a;
+    for (const auto* o : cmd->get_options()) {
+      if (o->count() == 0 || o->get_name() == "--help" || o->get_name() == "--restart") continue;
+      for (const auto& v : o->results())
+        x.command += (x.command.empty() ? "" : " ") + o->get_name() + (o->get_expected_min() == 0 ? "" : " " + v);
+    }
+    Fit f(x);
+    f.run();
+  });
+}
+
+PPRNET_REGISTER_COMMAND(setup);
+
+}  // namespace

@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# pprnet fit, killed in the middle of its training, resumes where it stopped
+# and finishes with a card; the data are not generated twice; another option
+# against the same work folder is refused with the option named.
+#
+#   tests/cli/fit_resume.sh PPRNET_EXE   (CTest: cli_fit_resume)
+set -euo pipefail
+EXE=${1:?usage: fit_resume.sh PPRNET_EXE}
+T=$(mktemp -d)
+trap 'kill -9 -- -$(cat "$T/pgid" 2>/dev/null) 2>/dev/null || true; rm -rf "$T"' EXIT
+fail() { echo "FAIL: $*" >&2; exit 1; }
+ARGS=(fit --part hex_nut --out "$T/model" --work "$T/work" --train-scenes 12 --val-scenes 3
+      --test-scenes 3 --max-instances 6 --hours 0.04 --round-minutes 1 --no-icp --ranks 1)
+
+# 1. Start, kill the whole process group once the first training round has
+#    written a checkpoint.
+setsid "$EXE" "${ARGS[@]}" > "$T/out1" 2> "$T/err1" &
+pid=$!
+echo "$pid" > "$T/pgid"
+for _ in $(seq 1 600); do
+  [ -f "$T/work/run/last.ckpt" ] && break
+  kill -0 "$pid" 2>/dev/null || fail "fit ended before its first checkpoint: $(tail -3 "$T/err1")"
+  sleep 0.2
+done
+[ -f "$T/work/run/last.ckpt" ] || fail "no checkpoint after 120 s"
+kill -9 -- "-$pid"
+wait "$pid" 2>/dev/null || true
+grep -q '"stage": "train"' "$T/work/fit.json" || fail "killed outside the train stage: $(cat "$T/work/fit.json")"
+[ ! -f "$T/model/README.md" ] || fail "a card before the fit ended"
+
+# 2. The same command resumes and finishes.
+"$EXE" "${ARGS[@]}" > "$T/out2" 2> "$T/err2" || fail "resumed fit failed: $(tail -5 "$T/err2")"
+grep -q "fit: resuming" "$T/err2" || fail "the second run did not resume: $(head -3 "$T/err2")"
+for f in model.ckpt README.md fit.json inference.json time-to-ap.png; do
+  [ -s "$T/model/$f" ] || fail "missing $f"
+done
+grep -q '"stage": "done"' "$T/work/fit.json" || fail "fit.json not done"
+grep -q "Wall time, from nothing to this card" "$T/model/README.md" || fail "card without wall time"
+grep -q "test AP (empty-bin)" "$T/out2" || fail "no summary: $(cat "$T/out2")"
+# Generated once per set: one generate command line in each log.
+for s in train val test; do
+  n=$(grep -c '^\$ pprnet generate' "$T/work/logs/generate-$s.log")
+  [ "$n" = 1 ] || fail "$s generated $n times"
+done
+# Training resumed from the checkpoint rather than starting over.
+grep -q -- "--resume" "$T/work/logs/train.log" || fail "no --resume in the training log"
+
+# 3. A changed option is refused, naming it; the finished fit is untouched.
+if "$EXE" "${ARGS[@]}" --seed 7 > "$T/out3" 2> "$T/err3"; then
+  fail "a changed --seed was accepted"
+fi
+grep -q "seed" "$T/err3" || fail "the refusal does not name the option: $(cat "$T/err3")"
+echo "fit_resume: ok"
