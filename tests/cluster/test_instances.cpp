@@ -113,7 +113,7 @@ TEST(ClusterInstances, RecoversPosesOfSymmetricPile) {
       // Score = mean visibility of the members; members pass the filter.
       double v = 0;
       for (int64_t i : in.members) {
-        EXPECT_GE(s.vis[i], 0.45f);
+        EXPECT_GE(s.vis[i], pc::ClusterOptions().visibility_threshold);
         v += s.vis[i];
       }
       EXPECT_NEAR(in.score, v / in.members.size(), 1e-9);

@@ -1,6 +1,7 @@
 #include "pprnet/cluster/instances.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/core/parallel.h"
 
 #include <algorithm>
 #include <cmath>
@@ -8,39 +9,47 @@
 
 namespace pprnet::cluster {
 
-std::vector<Instance> cluster_instances(const PointPredictions& p, const ClusterOptions& o,
-                                        const std::vector<ClassSymmetry>& classes) {
-  const int64_t n = p.num_points;
-  PPRNET_CHECK(n >= 0, "cluster_instances: negative num_points {}", n);
-  PPRNET_CHECK(!classes.empty(), "cluster_instances: no class descriptions given");
-  PPRNET_CHECK(o.min_members >= 1, "ClusterOptions.min_members must be >= 1, got {}",
-               o.min_members);
-  PPRNET_CHECK(std::isfinite(o.visibility_threshold),
+void ClusterOptions::validate() const {
+  PPRNET_CHECK(min_members >= 1, "ClusterOptions.min_members must be >= 1, got {}", min_members);
+  PPRNET_CHECK(std::isfinite(visibility_threshold),
                "ClusterOptions.visibility_threshold is not finite");
-  if (n == 0) return {};
-  PPRNET_CHECK(p.centres && p.rotations && p.visibility,
-               "cluster_instances: PointPredictions.{} is null",
-               !p.centres     ? "centres"
-               : !p.rotations ? "rotations"
-                              : "visibility");
-  const int64_t nc = static_cast<int64_t>(classes.size());
+  PPRNET_CHECK(mean_shift.min_bin_freq >= 1, "ClusterOptions.mean_shift.min_bin_freq must be >= 1, got {}",
+               mean_shift.min_bin_freq);
+  PPRNET_CHECK(rotation.trim_fraction > 0 && rotation.trim_fraction <= 1,
+               "ClusterOptions.rotation.trim_fraction must be in (0, 1], got {}",
+               rotation.trim_fraction);
+}
 
+namespace {
+
+void check_predictions(const PointPredictions& p, const char* who) {
+  PPRNET_CHECK(p.num_points >= 0, "{}: negative num_points {}", who, p.num_points);
+  if (p.num_points > 0)
+    PPRNET_CHECK(p.centres && p.rotations && p.visibility, "{}: PointPredictions.{} is null", who,
+                 !p.centres     ? "centres"
+                 : !p.rotations ? "rotations"
+                                : "visibility");
+}
+
+}  // namespace
+
+std::vector<Mode> find_modes(const PointPredictions& p, const ClusterOptions& o,
+                             const std::vector<ClassSymmetry>& classes) {
+  o.validate();
+  check_predictions(p, "find_modes");
+  PPRNET_CHECK(!classes.empty(), "find_modes: no class descriptions given");
+  const int64_t n = p.num_points, nc = static_cast<int64_t>(classes.size());
   // Per class: indices of the points passing the visibility filter.
   std::vector<std::vector<int64_t>> kept(classes.size());
   for (int64_t i = 0; i < n; ++i) {
     const int64_t c = p.classes ? p.classes[i] : 0;
-    PPRNET_CHECK(c >= 0 && c < nc, "cluster_instances: point {} has class {} (have {} classes)", i,
-                 c, nc);
+    PPRNET_CHECK(c >= 0 && c < nc, "find_modes: point {} has class {} (have {} classes)", i, c,
+                 nc);
     const float v = p.visibility[i];
-    PPRNET_CHECK(std::isfinite(v), "cluster_instances: point {} visibility is not finite", i);
+    PPRNET_CHECK(std::isfinite(v), "find_modes: point {} visibility is not finite", i);
     if (v >= o.visibility_threshold) kept[c].push_back(i);
   }
-
-  struct Ranked {
-    Instance inst;
-    int64_t support;
-  };
-  std::vector<Ranked> all;
+  std::vector<Mode> modes;
   for (int64_t c = 0; c < nc; ++c) {
     const auto& idx = kept[c];
     if (idx.empty()) continue;
@@ -50,64 +59,76 @@ std::vector<Instance> cluster_instances(const PointPredictions& p, const Cluster
     MeanShiftOptions ms = o.mean_shift;
     if (classes[c].bandwidth > 0) ms.bandwidth = classes[c].bandwidth;
     const MeanShiftResult r = mean_shift(X, ms);
-
-    std::vector<std::vector<int64_t>> members(r.modes.size());
-    for (size_t k = 0; k < idx.size(); ++k)
-      if (r.labels[k] >= 0) members[r.labels[k]].push_back(idx[k]);
-
-    const int64_t nm = static_cast<int64_t>(r.modes.size());
-    std::vector<Ranked> out(static_cast<size_t>(nm));
-    std::vector<char> ok(static_cast<size_t>(nm), 0);
-    std::vector<std::string> errors(static_cast<size_t>(nm));
-#pragma omp parallel for schedule(dynamic, 1)
-    for (int64_t m = 0; m < nm; ++m) {
-      const auto& mem = members[m];
-      if (static_cast<int64_t>(mem.size()) < o.min_members) continue;
-      try {
-        Instance& inst = out[m].inst;
-        out[m].support = r.support[m];
-        inst.class_id = static_cast<int>(c);
-        inst.members = mem;  // ascending: idx is ascending
-        inst.num_members = static_cast<int64_t>(mem.size());
-        inst.mode = r.modes[m];
-        Vec3 t = Vec3::Zero();
-        double vis = 0;
-        std::vector<Mat3> Rs(mem.size());
-        std::vector<double> w;
-        if (o.weight_by_visibility) w.resize(mem.size());
-        for (size_t k = 0; k < mem.size(); ++k) {
-          const int64_t i = mem[k];
-          t += Vec3(p.centres[3 * i], p.centres[3 * i + 1], p.centres[3 * i + 2]);
-          vis += p.visibility[i];
-          const float* q = p.rotations + 9 * i;
-          Rs[k] << q[0], q[1], q[2], q[3], q[4], q[5], q[6], q[7], q[8];
-          if (!w.empty()) w[k] = std::max(1e-6, static_cast<double>(p.visibility[i]));
-        }
-        inst.pose.t = t / static_cast<double>(mem.size());
-        inst.pose.R = o.symmetry_aware ? average_rotations(Rs, classes[c].symmetry,
-                                                           classes[c].Lambda, w, o.rotation)
-                                       : quaternion_average(Rs, w);
-        inst.mean_visibility = vis / static_cast<double>(mem.size());
-        inst.score = inst.mean_visibility;
-        ok[m] = 1;
-      } catch (const std::exception& e) {  // no exception may leave an OpenMP region
-        errors[m] = e.what();
-      }
+    std::vector<Mode> cm(r.modes.size());
+    for (size_t m = 0; m < r.modes.size(); ++m) {
+      cm[m].class_id = static_cast<int>(c);
+      cm[m].centre = r.modes[m];
+      cm[m].support = r.support[m];
     }
-    for (int64_t m = 0; m < nm; ++m) {
-      if (!errors[m].empty()) fail("cluster_instances: class {} cluster {}: {}", c, m, errors[m]);
-      if (ok[m]) all.push_back(std::move(out[m]));
-    }
+    for (size_t k = 0; k < idx.size(); ++k)  // ascending: idx is
+      if (r.labels[k] >= 0) cm[r.labels[k]].members.push_back(idx[k]);
+    for (auto& m : cm)
+      if (static_cast<int64_t>(m.members.size()) >= o.min_members) modes.push_back(std::move(m));
   }
-  std::stable_sort(all.begin(), all.end(), [](const Ranked& a, const Ranked& b) {
-    if (a.inst.score != b.inst.score) return a.inst.score > b.inst.score;
-    if (a.inst.class_id != b.inst.class_id) return a.inst.class_id < b.inst.class_id;
+  return modes;
+}
+
+Instance average_mode(const PointPredictions& p, const Mode& mode, const ClassSymmetry& cls,
+                      const ClusterOptions& o) {
+  PPRNET_CHECK(!mode.members.empty(), "average_mode: a mode without members");
+  Instance inst;
+  inst.class_id = mode.class_id;
+  inst.members = mode.members;
+  inst.num_members = static_cast<int64_t>(mode.members.size());
+  inst.mode = mode.centre;
+  inst.support = mode.support;
+  Vec3 t = Vec3::Zero();
+  double vis = 0;
+  std::vector<Mat3> Rs(mode.members.size());
+  std::vector<double> w;
+  if (o.weight_by_visibility) w.resize(mode.members.size());
+  for (size_t k = 0; k < mode.members.size(); ++k) {
+    const int64_t i = mode.members[k];
+    PPRNET_CHECK(i >= 0 && i < p.num_points, "average_mode: member {} outside the {} points", i,
+                 p.num_points);
+    t += Vec3(p.centres[3 * i], p.centres[3 * i + 1], p.centres[3 * i + 2]);
+    vis += p.visibility[i];
+    const float* q = p.rotations + 9 * i;
+    Rs[k] << q[0], q[1], q[2], q[3], q[4], q[5], q[6], q[7], q[8];
+    if (!w.empty()) w[k] = std::clamp(static_cast<double>(p.visibility[i]), 1e-3, 1.0);
+  }
+  const double cnt = static_cast<double>(mode.members.size());
+  inst.pose.t = t / cnt;
+  inst.pose.R = o.symmetry_aware ? average_rotations(Rs, cls.symmetry, cls.Lambda, w, o.rotation)
+                                 : quaternion_average(Rs, w);
+  inst.mean_visibility = vis / cnt;
+  inst.score = inst.mean_visibility;
+  return inst;
+}
+
+std::vector<Instance> average_modes(const PointPredictions& p, const std::vector<Mode>& modes,
+                                    const std::vector<ClassSymmetry>& classes,
+                                    const ClusterOptions& o) {
+  check_predictions(p, "average_modes");
+  for (const auto& m : modes)
+    PPRNET_CHECK(m.class_id >= 0 && m.class_id < static_cast<int>(classes.size()),
+                 "average_modes: a mode of class {} (have {} classes)", m.class_id, classes.size());
+  std::vector<Instance> out(modes.size());
+  parallel_for(
+      static_cast<int64_t>(modes.size()),
+      [&](int64_t m) { out[m] = average_mode(p, modes[m], classes[modes[m].class_id], o); },
+      "average_modes: mode");
+  std::stable_sort(out.begin(), out.end(), [](const Instance& a, const Instance& b) {
+    if (a.score != b.score) return a.score > b.score;
+    if (a.class_id != b.class_id) return a.class_id < b.class_id;
     return a.support > b.support;
   });
-  std::vector<Instance> res;
-  res.reserve(all.size());
-  for (auto& r : all) res.push_back(std::move(r.inst));
-  return res;
+  return out;
+}
+
+std::vector<Instance> cluster_instances(const PointPredictions& p, const ClusterOptions& o,
+                                        const std::vector<ClassSymmetry>& classes) {
+  return average_modes(p, find_modes(p, o, classes), classes, o);
 }
 
 }  // namespace pprnet::cluster

@@ -12,9 +12,10 @@
 //   std::vector<pprnet::cluster::ClassSymmetry> sym(num_classes);  // symmetry (+Λ) per class
 //   auto inst = pprnet::cluster::cluster_instances(pred, {}, sym);
 //
-// Steps: per class, keep the points whose predicted visibility is >=
-// visibility_threshold; mean shift on their predicted centres (mean_shift.h);
-// every mode with at least min_members assigned points becomes an instance:
+// Steps (find_modes → average_modes): per class, keep the points whose
+// predicted visibility is >= visibility_threshold; mean shift on their
+// predicted centres (mean_shift.h); every mode with at least min_members
+// assigned points becomes an instance:
 //   t     = mean of the members' predicted centres (metres, same frame as the input),
 //   R     = symmetry-aware average of the members' rotations (rotation_average.h),
 //           or the reference's quaternion average when symmetry_aware = false,
@@ -54,19 +55,44 @@ struct ClassSymmetry {
   double bandwidth = 0;
 };
 
+/// The instance stage's settings. The defaults are pprnet's, chosen on the
+/// shipped models' validation heaps (fast preset, 4096 points); the
+/// reference's values are given beside each. infer::PredictOptions takes its
+/// defaults from here (one set of defaults for every caller).
 struct ClusterOptions {
-  /// Points with predicted visibility below this are dropped first (reference 0.45).
-  float visibility_threshold = 0.45f;
-  /// Mean shift settings (reference: bandwidth 40 mm, min_bin_freq 40, cluster_all false).
-  MeanShiftOptions mean_shift;
-  /// Modes with fewer assigned points are not reported (>= 1).
-  int64_t min_members = 1;
+  /// Points with predicted visibility below this are dropped first. The
+  /// reference uses 0.45; 0.2 scored higher on the validation sets (AP 0.42
+  /// vs 0.34 for l_bracket, equal for washer: at 4096 points a half-occluded
+  /// part's points often predict < 0.45).
+  float visibility_threshold = 0.2f;
+  /// Mean shift settings (reference: bandwidth 40 mm, min_bin_freq 40,
+  /// cluster_all false). min_bin_freq 20 for 4096 points (AP +0.005
+  /// l_bracket, +0.015 washer); the bandwidth per class comes from
+  /// ClassSymmetry::bandwidth when set.
+  MeanShiftOptions mean_shift = [] {
+    MeanShiftOptions m;
+    m.min_bin_freq = 20;
+    return m;
+  }();
+  /// Modes with fewer assigned points are not reported (>= 1; reference: 1).
+  int64_t min_members = 20;
   /// false: the reference's symmetry-ignoring quaternion average.
   bool symmetry_aware = true;
-  /// Weight member rotations by their predicted visibility (false = uniform,
-  /// as the reference).
+  /// Weight member rotations by their predicted visibility, clamped to
+  /// [1e-3, 1] (false = uniform, as the reference; +0.004 AP alone, −0.001
+  /// with trimming on the validation sets).
   bool weight_by_visibility = false;
-  RotationAverageOptions rotation;
+  /// Rotation average; trim_fraction 0.5 keeps the closest half of the
+  /// members' votes for the final average (reference: no trimming; l_bracket
+  /// validation AP 0.796 → 0.814, washer unchanged).
+  RotationAverageOptions rotation = [] {
+    RotationAverageOptions r;
+    r.trim_fraction = 0.5;
+    return r;
+  }();
+
+  /// Throws pprnet::Error naming the first invalid field.
+  void validate() const;
 };
 
 struct Instance {
@@ -77,12 +103,42 @@ struct Instance {
   double score = 0;              ///< = mean_visibility (later stages may re-score)
   double mean_visibility = 0;    ///< mean predicted visibility of the members
   int64_t num_members = 0;       ///< members.size()
+  int64_t support = 0;           ///< the mode's mean-shift support (ties in the order)
 };
 
-/// Instances of every class, ordered by decreasing score (ties: class, then
-/// mode support). `classes[c]` describes class c; a point whose class is
-/// outside [0, classes.size()) is an error (pprnet::Error naming the point
-/// and value), as are null arrays, non-finite values, or empty `classes`.
+/// A mean-shift mode of one class and the points assigned to it.
+struct Mode {
+  int class_id = 0;
+  std::vector<int64_t> members;  ///< indices into the predictions (ascending)
+  Vec3 centre = Vec3::Zero();    ///< the mode, metres
+  int64_t support = 0;
+};
+
+// The instance stage is three steps, each a function (cluster_instances runs
+// them in order; infer::detect_instances times each):
+
+/// 1. Modes: per class, the points with visibility ≥ visibility_threshold,
+///    mean shift on their predicted centres, modes with ≥ min_members
+///    members. Throws pprnet::Error for a point's class outside
+///    [0, classes.size()), null arrays, non-finite visibilities or empty
+///    `classes`.
+std::vector<Mode> find_modes(const PointPredictions& predictions, const ClusterOptions& options,
+                             const std::vector<ClassSymmetry>& classes);
+
+/// 2. One mode's instance: t = mean member centre, R = (symmetry-aware)
+///    average of the member rotations, score = mean member visibility.
+Instance average_mode(const PointPredictions& predictions, const Mode& mode,
+                      const ClassSymmetry& cls, const ClusterOptions& options);
+
+/// 2 for every mode (in parallel), then 3. the order: decreasing score,
+/// ties by class, then by mode support.
+std::vector<Instance> average_modes(const PointPredictions& predictions,
+                                    const std::vector<Mode>& modes,
+                                    const std::vector<ClassSymmetry>& classes,
+                                    const ClusterOptions& options);
+
+/// find_modes then average_modes: instances of every class, ordered by
+/// decreasing score.
 std::vector<Instance> cluster_instances(const PointPredictions& predictions,
                                         const ClusterOptions& options,
                                         const std::vector<ClassSymmetry>& classes);

@@ -1,8 +1,8 @@
 #include "pprnet/infer/detect.h"
 
 #include "pprnet/cluster/mean_shift.h"
-#include "pprnet/cluster/rotation_average.h"
 #include "pprnet/core/error.h"
+#include "pprnet/core/stopwatch.h"
 #include "pprnet/geometry/mesh_properties.h"
 #include "pprnet/infer/free_space.h"
 #include "pprnet/io/json_io.h"
@@ -10,19 +10,10 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <optional>
 
 namespace pprnet::infer {
-namespace {
-
-using Clock = std::chrono::steady_clock;
-double ms_since(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
-
-}  // namespace
 
 cluster::ClassSymmetry class_symmetry_from_poseutils(const PoseUtils& pu) {
   cluster::ClassSymmetry s;
@@ -91,224 +82,181 @@ nlohmann::json PredictTimings::to_json() const {
           {"end_to_end_ms", end_to_end_ms}};
 }
 
+cluster::ClusterOptions PredictOptions::cluster_options() const {
+  cluster::ClusterOptions c;
+  c.visibility_threshold = visibility_threshold;
+  c.mean_shift.min_bin_freq = min_bin_freq;
+  c.min_members = min_members;
+  c.weight_by_visibility = rotation_visibility_weights;
+  c.rotation.trim_fraction = rotation_trim;
+  return c;
+}
+
+namespace {
+
+// --- the stages of detect_instances (detect.h), one options struct each ---
+
+/// The classes as the instance stage sees them, with the mean-shift
+/// bandwidth per class: options.bandwidth, or from the class diameter.
+std::vector<cluster::ClassSymmetry> cluster_classes(const std::vector<ClassInfo>& classes,
+                                                    const PredictOptions& o) {
+  std::vector<cluster::ClassSymmetry> out;
+  for (const auto& c : classes) {
+    cluster::ClassSymmetry s = c.symmetry;
+    s.bandwidth = o.bandwidth > 0 ? o.bandwidth
+                                  : cluster::bandwidth_for_diameter(c.diameter, o.bandwidth_factor);
+    out.push_back(s);
+  }
+  return out;
+}
+
+std::vector<Detection> to_detections(const std::vector<cluster::Instance>& instances,
+                                     const std::vector<ClassInfo>& classes) {
+  std::vector<Detection> dets(instances.size());
+  for (size_t k = 0; k < instances.size(); ++k) {
+    const cluster::Instance& in = instances[k];
+    Detection& d = dets[k];
+    d.class_id = in.class_id;
+    d.class_name = classes[static_cast<size_t>(in.class_id)].name;
+    d.members = in.members;
+    d.num_points = in.num_members;
+    d.T_cam_obj = in.pose;
+    d.visibility = in.mean_visibility;
+    d.score = in.score;
+  }
+  return dets;
+}
+
+/// ICP of every detection against the observed points (camera frame),
+/// per class; a refined pose replaces the clustered one only when it fits
+/// (fitness, inliers) and passes the free-space check.
+void refine_detections(std::vector<Detection>& dets, const std::vector<ClassInfo>& classes,
+                       const Camera& camera, const PredictOptions& o, const float* xyz,
+                       int64_t nx) {
+  PPRNET_CHECK(xyz != nullptr || nx == 0, "ICP refinement needs the observed points");
+  std::optional<ObservedDepth> observed;
+  if (o.icp_free_space_check) observed.emplace(camera, xyz, nx);
+  for (size_t c = 0; c < classes.size(); ++c) {
+    std::vector<size_t> which;
+    std::vector<Pose> init;
+    for (size_t k = 0; k < dets.size(); ++k)
+      if (dets[k].class_id == static_cast<int>(c)) {
+        which.push_back(k);
+        init.push_back(dets[k].T_cam_obj);
+      }
+    if (which.empty()) continue;
+    std::optional<registration::IcpModel> built;
+    if (!classes[c].icp_model) built.emplace(registration::IcpModel::from_mesh(classes[c].mesh));
+    const registration::IcpModel& model = built ? *built : *classes[c].icp_model;
+    registration::IcpOptions io = o.icp_options;
+    io.camera_position = Vec3::Zero();  // camera frame
+    const auto rs = registration::refine_poses(model, xyz, nx, init, io);
+    for (size_t k = 0; k < which.size(); ++k) {
+      Detection& d = dets[which[k]];
+      d.icp_fitness = rs[k].fitness;
+      d.icp_rmse = rs[k].inlier_rmse;
+      // Kept only when it fits at all and at least as well as the network's
+      // pose: on thin stacked parts (washers) ICP can slide onto the
+      // neighbour below, which fits worse than where it started ...
+      bool keep = rs[k].fitness >= o.icp_min_fitness &&
+                  rs[k].num_inliers >= rs[k].initial_num_inliers;
+      // ... or onto a coplanar neighbour, which fits as well; then part of
+      // the moved part hangs where the camera saw through (its hole, past
+      // its rim).
+      if (keep && observed) {
+        d.free_space_initial =
+            free_space_violations(model, d.T_cam_obj, *observed, o.icp_free_space_tolerance)
+                .fraction();
+        d.free_space_refined =
+            free_space_violations(model, rs[k].pose, *observed, o.icp_free_space_tolerance)
+                .fraction();
+        keep = d.free_space_refined <= d.free_space_initial + o.icp_max_free_space_increase;
+      }
+      if (keep) {
+        d.T_cam_obj = rs[k].pose;
+        d.refined = true;
+      }
+    }
+  }
+}
+
+/// The pick order in the world frame (grasp/pick_order.h).
+void plan_picks(std::vector<Detection>& dets, const std::vector<ClassInfo>& classes,
+                const Camera& camera, const PredictOptions& o) {
+  std::vector<grasp::PartShape> shapes;
+  for (const auto& c : classes) {
+    if (c.pick_shape) {
+      shapes.push_back(*c.pick_shape);
+    } else if (c.has_mesh()) {
+      shapes.push_back(grasp::PartShape::from_mesh(c.mesh));
+    } else {
+      grasp::PartShape s;
+      s.radius = 0.5 * c.diameter;
+      shapes.push_back(s);
+    }
+  }
+  std::vector<grasp::PickDetection> pd(dets.size());
+  for (size_t k = 0; k < dets.size(); ++k) {
+    pd[k].T_world_obj = dets[k].T_world_obj;
+    pd[k].class_id = dets[k].class_id;
+    pd[k].visibility = std::clamp(dets[k].visibility, 0.0, 1.0);
+  }
+  grasp::PickOptions po = o.pick;
+  if (o.approach_along_view) po.approach_direction = camera.T_world_cam.R * Vec3::UnitZ();
+  const auto plan = grasp::plan_pick_order(pd, shapes, o.use_tote ? &o.tote : nullptr, po);
+  for (const auto& dec : plan) {
+    Detection& d = dets[dec.detection];
+    d.pick_rank = dec.rank;
+    d.pick_score = dec.score;
+    d.pick_feasible = dec.feasible;
+    d.pick_reason = dec.reason;
+  }
+}
+
+}  // namespace
+
 PredictResult detect_instances(const cluster::PointPredictions& p,
                                const std::vector<ClassInfo>& classes, const Camera& camera,
                                const PredictOptions& o, const float* icp_xyz, int64_t icp_n) {
-  const auto t_all = Clock::now();
+  const Stopwatch all;
   o.validate();
   PPRNET_CHECK(!classes.empty(), "detect_instances: no classes given");
   const int64_t n = p.num_points;
   PPRNET_CHECK(n >= 0, "detect_instances: negative num_points {}", n);
+  if (o.icp)
+    for (const auto& c : classes)
+      PPRNET_CHECK(c.has_mesh(), "ICP refinement needs the mesh of class '{}' (none loaded)",
+                   c.name);
   PredictResult res;
   res.camera = camera;
-  if (n > 0)
-    PPRNET_CHECK(p.centres && p.rotations && p.visibility,
-                 "detect_instances: PointPredictions.{} is null",
-                 !p.centres     ? "centres"
-                 : !p.rotations ? "rotations"
-                                : "visibility");
   if (p.points) {
     res.points.resize(static_cast<size_t>(n));
     for (int64_t i = 0; i < n; ++i)
       res.points[i] = Vec3f(p.points[3 * i], p.points[3 * i + 1], p.points[3 * i + 2]);
   }
-  res.point_detection.assign(static_cast<size_t>(n), -1);
-  if (o.icp)
-    for (const auto& c : classes)
-      PPRNET_CHECK(c.has_mesh(), "ICP refinement needs the mesh of class '{}' (none loaded)",
-                   c.name);
+  const cluster::ClusterOptions co = o.cluster_options();
+  const std::vector<cluster::ClassSymmetry> syms = cluster_classes(classes, o);
 
-  // --- cluster: visibility filter + mean shift per class -------------------
-  auto t0 = Clock::now();
-  const int64_t nc = static_cast<int64_t>(classes.size());
-  std::vector<std::vector<int64_t>> kept(classes.size());
-  for (int64_t i = 0; i < n; ++i) {
-    const int64_t c = p.classes ? p.classes[i] : 0;
-    PPRNET_CHECK(c >= 0 && c < nc, "detect_instances: point {} has class {} (have {} classes)", i,
-                 c, nc);
-    const float v = p.visibility[i];
-    PPRNET_CHECK(std::isfinite(v), "detect_instances: point {} visibility is not finite", i);
-    if (v >= o.visibility_threshold) kept[c].push_back(i);
-  }
-  struct Mode {
-    int class_id;
-    std::vector<int64_t> members;
-    int64_t support;
-  };
-  std::vector<Mode> modes;
-  for (int64_t c = 0; c < nc; ++c) {
-    const auto& idx = kept[c];
-    if (idx.empty()) continue;
-    cluster::Points3f X(static_cast<Eigen::Index>(idx.size()), 3);
-    for (size_t k = 0; k < idx.size(); ++k)
-      for (int a = 0; a < 3; ++a) X(static_cast<Eigen::Index>(k), a) = p.centres[3 * idx[k] + a];
-    cluster::MeanShiftOptions ms;
-    ms.min_bin_freq = o.min_bin_freq;
-    ms.bandwidth = o.bandwidth > 0
-                       ? o.bandwidth
-                       : cluster::bandwidth_for_diameter(classes[c].diameter, o.bandwidth_factor);
-    const cluster::MeanShiftResult r = cluster::mean_shift(X, ms);
-    std::vector<Mode> cm(r.modes.size());
-    for (size_t m = 0; m < r.modes.size(); ++m) {
-      cm[m].class_id = static_cast<int>(c);
-      cm[m].support = r.support[m];
-    }
-    for (size_t k = 0; k < idx.size(); ++k)
-      if (r.labels[k] >= 0) cm[r.labels[k]].members.push_back(idx[k]);
-    for (auto& m : cm)
-      if (static_cast<int64_t>(m.members.size()) >= o.min_members) modes.push_back(std::move(m));
-  }
-  res.timings.cluster_ms = ms_since(t0);
-
-  // --- averaging: centre, symmetry-aware rotation, score -------------------
-  t0 = Clock::now();
-  std::vector<Detection> dets(modes.size());
-  std::vector<std::string> errors(modes.size());
-  const int64_t nm = static_cast<int64_t>(modes.size());
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int64_t m = 0; m < nm; ++m) {
-    try {
-      const Mode& md = modes[m];
-      const ClassInfo& ci = classes[md.class_id];
-      Detection& d = dets[m];
-      d.class_id = md.class_id;
-      d.class_name = ci.name;
-      d.members = md.members;
-      d.num_points = static_cast<int64_t>(md.members.size());
-      Vec3 t = Vec3::Zero();
-      double vis = 0;
-      std::vector<Mat3> Rs(md.members.size());
-      std::vector<double> ws;
-      if (o.rotation_visibility_weights) ws.resize(md.members.size());
-      for (size_t k = 0; k < md.members.size(); ++k) {
-        const int64_t i = md.members[k];
-        t += Vec3(p.centres[3 * i], p.centres[3 * i + 1], p.centres[3 * i + 2]);
-        vis += p.visibility[i];
-        if (!ws.empty()) ws[k] = std::clamp(double(p.visibility[i]), 1e-3, 1.0);
-        const float* q = p.rotations + 9 * i;
-        Rs[k] << q[0], q[1], q[2], q[3], q[4], q[5], q[6], q[7], q[8];
-      }
-      const double cnt = static_cast<double>(md.members.size());
-      d.T_cam_obj.t = t / cnt;
-      cluster::RotationAverageOptions ra;
-      ra.trim_fraction = o.rotation_trim;
-      d.T_cam_obj.R =
-          cluster::average_rotations(Rs, ci.symmetry.symmetry, ci.symmetry.Lambda, ws, ra);
-      d.visibility = vis / cnt;
-      d.score = d.visibility;
-    } catch (const std::exception& e) {  // no exception may leave an OpenMP region
-      errors[m] = e.what();
-    }
-  }
-  for (int64_t m = 0; m < nm; ++m)
-    if (!errors[m].empty()) fail("detect_instances: instance {}: {}", m, errors[m]);
-  {
-    std::vector<size_t> order(dets.size());
-    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-      if (dets[a].score != dets[b].score) return dets[a].score > dets[b].score;
-      if (dets[a].class_id != dets[b].class_id) return dets[a].class_id < dets[b].class_id;
-      return modes[a].support > modes[b].support;
+  // modes → averaging (and order) → refinement → world poses → pick order
+  const auto modes =
+      timed_ms(res.timings.cluster_ms, [&] { return cluster::find_modes(p, co, syms); });
+  std::vector<Detection> dets = timed_ms(res.timings.averaging_ms, [&] {
+    return to_detections(cluster::average_modes(p, modes, syms, co), classes);
+  });
+  if (o.icp && !dets.empty())
+    timed_ms(res.timings.refine_ms, [&] {
+      refine_detections(dets, classes, camera, o, icp_xyz ? icp_xyz : p.points,
+                        icp_xyz ? icp_n : (p.points ? n : 0));
     });
-    std::vector<Detection> sorted;
-    sorted.reserve(dets.size());
-    for (size_t i : order) sorted.push_back(std::move(dets[i]));
-    dets = std::move(sorted);
-  }
-  res.timings.averaging_ms = ms_since(t0);
-
-  // --- refine: ICP per class ----------------------------------------------
-  if (o.icp && !dets.empty()) {
-    t0 = Clock::now();
-    const float* xyz = icp_xyz ? icp_xyz : p.points;
-    const int64_t nx = icp_xyz ? icp_n : (p.points ? n : 0);
-    PPRNET_CHECK(xyz != nullptr || nx == 0, "ICP refinement needs the observed points");
-    std::optional<ObservedDepth> observed;
-    if (o.icp_free_space_check) observed.emplace(camera, xyz, nx);
-    for (int64_t c = 0; c < nc; ++c) {
-      std::vector<size_t> which;
-      std::vector<Pose> init;
-      for (size_t k = 0; k < dets.size(); ++k)
-        if (dets[k].class_id == c) {
-          which.push_back(k);
-          init.push_back(dets[k].T_cam_obj);
-        }
-      if (which.empty()) continue;
-      std::optional<registration::IcpModel> built;
-      if (!classes[c].icp_model) built.emplace(registration::IcpModel::from_mesh(classes[c].mesh));
-      const registration::IcpModel& model = built ? *built : *classes[c].icp_model;
-      registration::IcpOptions io = o.icp_options;
-      io.camera_position = Vec3::Zero();  // camera frame
-      const auto rs = registration::refine_poses(model, xyz, nx, init, io);
-      for (size_t k = 0; k < which.size(); ++k) {
-        Detection& d = dets[which[k]];
-        d.icp_fitness = rs[k].fitness;
-        d.icp_rmse = rs[k].inlier_rmse;
-        // Kept only when it fits at all and at least as well as the network's
-        // pose: on thin stacked parts (washers) ICP can slide onto the
-        // neighbour below, which fits worse than where it started ...
-        bool keep = rs[k].fitness >= o.icp_min_fitness &&
-                    rs[k].num_inliers >= rs[k].initial_num_inliers;
-        // ... or onto a coplanar neighbour, which fits as well; then part of
-        // the moved part hangs where the camera saw through (its hole, past
-        // its rim).
-        if (keep && observed) {
-          d.free_space_initial =
-              free_space_violations(model, d.T_cam_obj, *observed, o.icp_free_space_tolerance)
-                  .fraction();
-          d.free_space_refined =
-              free_space_violations(model, rs[k].pose, *observed, o.icp_free_space_tolerance)
-                  .fraction();
-          keep = d.free_space_refined <= d.free_space_initial + o.icp_max_free_space_increase;
-        }
-        if (keep) {
-          d.T_cam_obj = rs[k].pose;
-          d.refined = true;
-        }
-      }
-    }
-    res.timings.refine_ms = ms_since(t0);
-  }
   for (auto& d : dets) d.T_world_obj = camera.T_world_cam * d.T_cam_obj;
+  if (o.pick_order && !dets.empty())
+    timed_ms(res.timings.pick_ms, [&] { plan_picks(dets, classes, camera, o); });
 
-  // --- pick order -----------------------------------------------------------
-  if (o.pick_order && !dets.empty()) {
-    t0 = Clock::now();
-    std::vector<grasp::PartShape> shapes;
-    for (const auto& c : classes) {
-      if (c.pick_shape) {
-        shapes.push_back(*c.pick_shape);
-      } else if (c.has_mesh()) {
-        shapes.push_back(grasp::PartShape::from_mesh(c.mesh));
-      } else {
-        grasp::PartShape s;
-        s.radius = 0.5 * c.diameter;
-        shapes.push_back(s);
-      }
-    }
-    std::vector<grasp::PickDetection> pd(dets.size());
-    for (size_t k = 0; k < dets.size(); ++k) {
-      pd[k].T_world_obj = dets[k].T_world_obj;
-      pd[k].class_id = dets[k].class_id;
-      pd[k].visibility = std::clamp(dets[k].visibility, 0.0, 1.0);
-    }
-    grasp::PickOptions po = o.pick;
-    if (o.approach_along_view) po.approach_direction = camera.T_world_cam.R * Vec3::UnitZ();
-    const auto plan = grasp::plan_pick_order(pd, shapes, o.use_tote ? &o.tote : nullptr, po);
-    for (const auto& dec : plan) {
-      Detection& d = dets[dec.detection];
-      d.pick_rank = dec.rank;
-      d.pick_score = dec.score;
-      d.pick_feasible = dec.feasible;
-      d.pick_reason = dec.reason;
-    }
-    res.timings.pick_ms = ms_since(t0);
-  }
-
+  res.point_detection.assign(static_cast<size_t>(n), -1);
   for (size_t k = 0; k < dets.size(); ++k)
     for (int64_t i : dets[k].members) res.point_detection[i] = static_cast<int32_t>(k);
   res.detections = std::move(dets);
-  res.timings.end_to_end_ms = ms_since(t_all);
+  res.timings.end_to_end_ms = all.ms();
   return res;
 }
 

@@ -14,20 +14,21 @@
 // detections carry T_cam_obj and T_world_obj = camera.T_world_cam · T_cam_obj
 // (Siléane's result files store the latter). Metres throughout.
 //
-// Steps (each timed in PredictTimings):
-//  cluster    per class, keep the points whose predicted visibility is ≥
-//             visibility_threshold and run mean shift on their predicted
-//             centres (bandwidth per class: options.bandwidth, or
-//             bandwidth_for_diameter(class diameter, bandwidth_factor));
-//  averaging  each mode with ≥ min_members members → t = mean member centre,
-//             R = symmetry-aware average of the member rotations
+// Stages (each a function, each timed in PredictTimings, one options struct):
+//  cluster    cluster::find_modes: per class, keep the points whose predicted
+//             visibility is ≥ visibility_threshold and run mean shift on
+//             their predicted centres (bandwidth per class: options.bandwidth,
+//             or bandwidth_for_diameter(class diameter, bandwidth_factor));
+//             modes with ≥ min_members members;
+//  averaging  cluster::average_modes: t = mean member centre, R =
+//             symmetry-aware average of the member rotations
 //             (cluster/rotation_average.h) recomputed from the closest
 //             rotation_trim (half) of the members, score = mean predicted
 //             visibility of the members (the reference's score; in [0, 1]
 //             for a trained network, whose visibility head is not squashed);
-//             with rotation_trim = 1 this is cluster::cluster_instances split
-//             in two timed halves (a test checks both give the same
-//             instances);
+//             ordered by score — cluster::cluster_instances with
+//             options.cluster_options(), timed in two halves (a test checks
+//             both give the same instances);
 //  refine     (options.icp) point-to-plane ICP of every instance against the
 //             observed points within 1.2 × the object radius; the refined
 //             pose is kept when its fitness ≥ icp_min_fitness, it has at
@@ -86,30 +87,26 @@ struct ClassInfo {
 cluster::ClassSymmetry class_symmetry_from_poseutils(const PoseUtils& pu);
 
 struct PredictOptions {
-  /// Points whose predicted visibility is below this are ignored. The
-  /// reference uses 0.45; 0.2 was chosen on the shipped models' validation
-  /// sets (AP 0.42 vs 0.34 for l_bracket, equal for washer; fast preset at
-  /// 4096 points, where a half-occluded part's points often predict < 0.45).
-  float visibility_threshold = 0.2f;
+  /// The instance stage's settings; the defaults are cluster::ClusterOptions'
+  /// (one set for every caller, chosen on the shipped models' validation
+  /// heaps; the reference's values and the measurements are there).
+  /// Points whose predicted visibility is below this are ignored.
+  float visibility_threshold = cluster::ClusterOptions().visibility_threshold;
   /// Mean-shift bandwidth, metres; 0: bandwidth_for_diameter(class diameter,
   /// bandwidth_factor) per class (0.040 m for the Siléane bunny).
   double bandwidth = 0;
   double bandwidth_factor = cluster::kBandwidthPerDiameter;
-  /// Mean-shift seeding: a bin needs this many points (reference 40 at 16384
-  /// points; 20 chosen on the validation sets for 4096: AP +0.005 l_bracket,
-  /// +0.015 washer).
-  int min_bin_freq = 20;
+  /// Mean-shift seeding: a bin needs this many points.
+  int min_bin_freq = cluster::ClusterOptions().mean_shift.min_bin_freq;
   /// Rotation average per instance (cluster/rotation_average.h): weight
   /// each member by its predicted visibility, and keep the closest
   /// `rotation_trim` fraction of the members for the final average (votes
   /// from a neighbouring part at an instance's boundary drag the plain
-  /// mean). Chosen on the validation sets: trim 0.5 → l_bracket AP 0.796 →
-  /// 0.814 (0.8: 0.807, 0.3: 0.807), washer unchanged (0.983); visibility
-  /// weights +0.004 alone, −0.001 with trimming, so off.
-  bool rotation_visibility_weights = false;
-  double rotation_trim = 0.5;
+  /// mean).
+  bool rotation_visibility_weights = cluster::ClusterOptions().weight_by_visibility;
+  double rotation_trim = cluster::ClusterOptions().rotation.trim_fraction;
   /// Modes with fewer members are dropped (≥ 1).
-  int64_t min_members = 20;
+  int64_t min_members = cluster::ClusterOptions().min_members;
   /// ICP refinement (needs each class's mesh).
   bool icp = false;
   /// Defaults: registration's, but only camera-facing model samples pair
@@ -149,6 +146,8 @@ struct PredictOptions {
 
   /// Throws pprnet::Error naming the first invalid field.
   void validate() const;
+  /// The instance stage's options (bandwidth aside: it is per class).
+  cluster::ClusterOptions cluster_options() const;
 };
 
 /// Wall-clock milliseconds per step (0 for steps not run).

@@ -1,6 +1,7 @@
 #include "pprnet/registration/icp.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/core/parallel.h"
 #include "pprnet/geometry/mesh_sampling.h"
 
 #include <nanoflann.hpp>
@@ -244,27 +245,22 @@ std::vector<IcpResult> refine_poses(const IcpModel& model, const float* xyz, int
                  "refine_poses: initial pose {} is not a rigid transform", k);
   const double radius = crop_radius > 0 ? crop_radius : 1.2 * model.radius();
   std::vector<IcpResult> out(poses.size());
-  std::vector<std::string> errors(poses.size());
-  const int64_t m = static_cast<int64_t>(poses.size());
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int64_t k = 0; k < m; ++k) {
-    try {  // no exception may leave an OpenMP region
-      std::vector<Vec3> scene = crop_sphere(xyz, n, poses[k].t, radius);
-      if (o.max_points > 0 && static_cast<int64_t>(scene.size()) > o.max_points) {
-        const double step = static_cast<double>(scene.size()) / static_cast<double>(o.max_points);
-        std::vector<Vec3> thin;
-        thin.reserve(static_cast<size_t>(o.max_points));
-        for (int64_t i = 0; i < o.max_points; ++i)
-          thin.push_back(scene[static_cast<size_t>(static_cast<double>(i) * step)]);
-        scene = std::move(thin);
-      }
-      out[k] = refine_pose(model, scene, poses[k], o);
-    } catch (const std::exception& e) {
-      errors[k] = e.what();
-    }
-  }
-  for (size_t k = 0; k < errors.size(); ++k)
-    if (!errors[k].empty()) fail("refine_poses: instance {}: {}", k, errors[k]);
+  parallel_for(
+      static_cast<int64_t>(poses.size()),
+      [&](int64_t k) {
+        std::vector<Vec3> scene = crop_sphere(xyz, n, poses[k].t, radius);
+        if (o.max_points > 0 && static_cast<int64_t>(scene.size()) > o.max_points) {
+          const double step =
+              static_cast<double>(scene.size()) / static_cast<double>(o.max_points);
+          std::vector<Vec3> thin;
+          thin.reserve(static_cast<size_t>(o.max_points));
+          for (int64_t i = 0; i < o.max_points; ++i)
+            thin.push_back(scene[static_cast<size_t>(static_cast<double>(i) * step)]);
+          scene = std::move(thin);
+        }
+        out[k] = refine_pose(model, scene, poses[k], o);
+      },
+      "refine_poses: instance");
   return out;
 }
 
