@@ -10,7 +10,10 @@
 // Memory: the children's peak resident set (wait4's ru_maxrss); per sample =
 // (peak at batch 2b − peak at batch b) / b.
 // Two processes run with one intra-op thread each (OMP_NUM_THREADS=1), one
-// process with all cores; scaling = two-process samples/s / one-process.
+// process with all cores and with one thread; scaling = two-process
+// samples/s / one-process. The time split per step (loader wait, forward +
+// loss, backward, allreduce, optimiser) is the trainer's own ("kind":
+// "timing" in metrics.jsonl) of the long runs.
 #include "child_process.h"
 #include "command.h"
 #include "pprnet/core/error.h"
@@ -22,6 +25,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <memory>
 #include <random>
 #include <string>
@@ -54,12 +58,13 @@ pid_t spawn(const std::vector<std::string>& args, const std::vector<std::string>
 struct RunResult {
   double wall_s = 0;
   double peak_rss_mb = 0;  // largest child's
+  nlohmann::json split;    // rank 0's time split per step (metrics.jsonl "timing")
 };
 
 // Runs `ranks` trainer processes together and waits for all of them.
 RunResult run_trainers(const fs::path& tmp, const std::string& data,
                        const std::string& preset, int ranks, int steps, int batch,
-                       const std::string& tag) {
+                       const std::string& tag, int threads = 0) {
   static std::mt19937 rng(static_cast<unsigned>(::getpid()));
   const int port = 21000 + static_cast<int>(rng() % 20000);
   const fs::path out = tmp / ("run_" + tag);
@@ -93,6 +98,8 @@ RunResult run_trainers(const fs::path& tmp, const std::string& data,
       args.insert(args.end(), {"--world-size", std::to_string(ranks), "--rank", std::to_string(r),
                                "--master", fmt::format("127.0.0.1:{}", port)});
       env.push_back("OMP_NUM_THREADS=1");
+    } else if (threads > 0) {
+      env.push_back("OMP_NUM_THREADS=" + std::to_string(threads));
     }
     pids.push_back(spawn(args, env, log));
   }
@@ -106,6 +113,11 @@ RunResult run_trainers(const fs::path& tmp, const std::string& data,
   res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   PPRNET_CHECK(ok, "bench train: a trainer process failed ({} ranks, preset {}); see {}", ranks,
                preset, log);
+  std::ifstream metrics(out / "metrics.jsonl");
+  for (std::string line; std::getline(metrics, line);) {
+    const auto j = nlohmann::json::parse(line, nullptr, false);
+    if (!j.is_discarded() && j.value("kind", "") == "timing") res.split = j;
+  }
   return res;
 }
 
@@ -136,27 +148,53 @@ void run(const Args& a) {
         run_trainers(tmp, data, preset, 1, 2 * a.steps, a.batch, preset + "_s2");
     const RunResult b2 =
         run_trainers(tmp, data, preset, 1, a.steps, 2 * a.batch, preset + "_b2");
+    const RunResult t1 =
+        run_trainers(tmp, data, preset, 1, a.steps, a.batch, preset + "_t1", 1);
+    const RunResult t2 =
+        run_trainers(tmp, data, preset, 1, 2 * a.steps, a.batch, preset + "_t2", 1);
     const RunResult d1 = run_trainers(tmp, data, preset, 2, a.steps, a.batch, preset + "_d1");
     const RunResult d2 =
         run_trainers(tmp, data, preset, 2, 2 * a.steps, a.batch, preset + "_d2");
     const double one = a.batch * a.steps / std::max(1e-9, s2.wall_s - s1.wall_s);
     const double two = 2.0 * a.batch * a.steps / std::max(1e-9, d2.wall_s - d1.wall_s);
+    const double one_t1 = a.batch * a.steps / std::max(1e-9, t2.wall_s - t1.wall_s);
     const double per_sample_mb = (b2.peak_rss_mb - s1.peak_rss_mb) / a.batch;
+    auto split = [](const nlohmann::json& j) {
+      nlohmann::json o = nlohmann::json::object();
+      for (const char* k :
+           {"loader_wait_ms", "forward_ms", "backward_ms", "allreduce_ms", "optimizer_ms"})
+        if (j.contains(k)) o[k] = j[k];
+      return o;
+    };
     out[preset] = {{"samples_per_s_1proc", one},
+                   {"samples_per_s_1proc_1thread", one_t1},
+                   {"split_ms_per_step_1proc", split(s2.split)},
+                   {"split_ms_per_step_2proc", split(d2.split)},
                    {"samples_per_s_2proc", two},
                    {"scaling_2proc", two / one},
                    {"peak_rss_mb", s1.peak_rss_mb},
                    {"peak_rss_mb_2x_batch", b2.peak_rss_mb},
                    {"memory_per_sample_mb", per_sample_mb},
                    {"peak_rss_mb_per_rank_2proc", d1.peak_rss_mb}};
-    if (!a.json)
+    if (!a.json) {
       std::printf(
-          "  %-5s 1 process (all cores): %.2f samples/s   2 processes (1 thread each, loopback "
-          "Gloo): %.2f samples/s   scaling %.2fx\n"
+          "  %-5s 1 process (all cores): %.2f samples/s   1 process, 1 thread: %.2f samples/s   "
+          "2 processes (1 thread each, loopback Gloo): %.2f samples/s   scaling %.2fx\n"
           "        peak RSS %.0f MB at batch %d, %.0f MB at batch %d: %.1f MB per sample; "
           "%.0f MB per rank with 2 processes\n",
-          preset.c_str(), one, two, two / one, s1.peak_rss_mb, a.batch, b2.peak_rss_mb,
+          preset.c_str(), one, one_t1, two, two / one, s1.peak_rss_mb, a.batch, b2.peak_rss_mb,
           2 * a.batch, per_sample_mb, d1.peak_rss_mb);
+      for (const auto* r : {&s2, &d2}) {
+        const auto& j = r->split;
+        if (j.is_null()) continue;
+        std::printf(
+            "        per step, %s: loader wait %.1f ms, forward+loss %.1f, backward %.1f, "
+            "allreduce %.1f, optimiser %.1f\n",
+            r == &s2 ? "1 process" : "2 processes (rank 0)", j.value("loader_wait_ms", 0.0),
+            j.value("forward_ms", 0.0), j.value("backward_ms", 0.0),
+            j.value("allreduce_ms", 0.0), j.value("optimizer_ms", 0.0));
+      }
+    }
   }
   if (a.json) std::printf("%s\n", out.dump().c_str());
   if (!a.keep) fs::remove_all(tmp);

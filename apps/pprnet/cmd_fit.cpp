@@ -212,8 +212,10 @@ void Fit::progress(bool final_line) {
   if (!watch_metrics_.empty()) {
     std::ifstream in(watch_metrics_);
     std::string line, last_step, last_epoch;
-    while (std::getline(in, line))
-      (line.find("\"kind\":\"epoch\"") != std::string::npos ? last_epoch : last_step) = line;
+    while (std::getline(in, line)) {
+      if (line.find("\"kind\":\"epoch\"") != std::string::npos) last_epoch = line;
+      if (line.find("\"kind\":\"step\"") != std::string::npos) last_step = line;
+    }
     try {
       if (!last_step.empty()) {
         const json j = json::parse(last_step);

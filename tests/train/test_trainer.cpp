@@ -113,11 +113,21 @@ TEST_F(TrainerTest, TrainsEndToEndAndWritesTheRunFolder) {
   const auto best = model::load_model((run / "best.ckpt").string());
   EXPECT_FALSE(best.has_optimizer);  // best.ckpt is the deployable model, weights only
   EXPECT_EQ(best.meta["classes"][0]["name"], "brick");
-  // Metrics: one line per step and per epoch.
+  // Metrics: one line per step and per epoch, and the session's time split.
   std::ifstream in(run / "metrics.jsonl");
   int lines = 0;
-  for (std::string l; std::getline(in, l);) ++lines;
-  EXPECT_EQ(lines, r.steps + 3);
+  std::string last;
+  for (std::string l; std::getline(in, l);) {
+    ++lines;
+    last = l;
+  }
+  EXPECT_EQ(lines, r.steps + 4);
+  const auto timing = nlohmann::json::parse(last);
+  EXPECT_EQ(timing.value("kind", ""), "timing");
+  EXPECT_EQ(timing.value("steps", int64_t{0}), r.steps);
+  EXPECT_GT(timing.value("forward_ms", 0.0), 0.0);
+  EXPECT_GT(timing.value("backward_ms", 0.0), 0.0);
+  EXPECT_EQ(r.split.steps, r.steps);
   // A second run into the same folder without --resume is refused.
   EXPECT_THROW(train(o), Error);
 }

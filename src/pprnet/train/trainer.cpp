@@ -3,6 +3,7 @@
 #include "pprnet/core/error.h"
 #include "pprnet/core/log.h"
 #include "pprnet/core/progress.h"
+#include "pprnet/core/stopwatch.h"
 #include "pprnet/io/json_io.h"
 #include "pprnet/io/poseutils_io.h"
 #include "pprnet/model/checkpoint.h"
@@ -453,6 +454,7 @@ TrainReport train(const TrainOptions& o) {
   };
 
   net->train();
+  StepSplit split;
   while (step < total_steps) {
     const int epoch = static_cast<int>(step / steps_per_epoch);
     if (epoch != current_epoch) {
@@ -460,26 +462,31 @@ TrainReport train(const TrainOptions& o) {
       set_lr(opt, learning_rate_at(o, epoch));
       net->set_bn_momentum(bn_momentum_at(o, epoch));
     }
-    const Batch b = loader.get(step);
+    const Batch b = timed_ms(split.loader_ms, [&] { return loader.get(step); });
     const auto t0 = std::chrono::steady_clock::now();
     opt.zero_grad();
     Terms terms;
-    const model::NetOutput out = net->forward(b.xyz);
-    torch::Tensor loss = batch_loss(out, b, classes, lo, terms);
+    torch::Tensor loss = timed_ms(split.forward_ms, [&] {
+      const model::NetOutput out = net->forward(b.xyz);
+      return batch_loss(out, b, classes, lo, terms);
+    });
     PPRNET_CHECK(std::isfinite(terms.total),
                  "the loss is not finite at step {} (epoch {}): translation {} rotation {} "
                  "visibility {} semantic {}; last.ckpt is kept as it was",
                  step, epoch, terms.translation, terms.rotation, terms.visibility,
                  terms.semantic);
-    loss.backward();
+    timed_ms(split.backward_ms, [&] { loss.backward(); });
     if (dist.enabled()) {
-      std::vector<torch::Tensor> grads;
-      for (auto& p : net->parameters())
-        if (p.grad().defined()) grads.push_back(p.grad());
-      dist.allreduce_mean(grads);
+      timed_ms(split.allreduce_ms, [&] {
+        std::vector<torch::Tensor> grads;
+        for (auto& p : net->parameters())
+          if (p.grad().defined()) grads.push_back(p.grad());
+        dist.allreduce_mean(grads);
+      });
     }
-    opt.step();
+    timed_ms(split.optimizer_ms, [&] { opt.step(); });
     compute_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    ++split.steps;
     ++step;
     samples_done += o.batch;
     epoch_terms.total += terms.total;
@@ -537,6 +544,20 @@ TrainReport train(const TrainOptions& o) {
   }
   progress.finish();
   dist.barrier();
+  rep.split = split;
+  if (chief && split.steps > 0) {
+    // Where this session's steps spent their time (pprnet bench train).
+    const double k = 1.0 / static_cast<double>(split.steps);
+    json line{{"kind", "timing"},
+              {"step", step},
+              {"steps", split.steps},
+              {"loader_wait_ms", split.loader_ms * k},
+              {"forward_ms", split.forward_ms * k},
+              {"backward_ms", split.backward_ms * k},
+              {"allreduce_ms", split.allreduce_ms * k},
+              {"optimizer_ms", split.optimizer_ms * k}};
+    std::ofstream(metrics_path, std::ios::app) << line.dump() << "\n";
+  }
   rep.steps = step;
   rep.best_loss = best;
   rep.samples_per_s = samples_done / std::max(1e-9, compute_s);

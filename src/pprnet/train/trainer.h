@@ -92,6 +92,13 @@ struct TrainOptions {
   std::function<void(int64_t step)> after_step;
 };
 
+/// Wall time of this session's steps by part, milliseconds summed over
+/// `steps` (forward includes the loss; loader = waiting for the batch).
+struct StepSplit {
+  int64_t steps = 0;
+  double loader_ms = 0, forward_ms = 0, backward_ms = 0, allreduce_ms = 0, optimizer_ms = 0;
+};
+
 struct TrainReport {
   int64_t steps = 0;              ///< global steps at the end
   int64_t start_step = 0;         ///< 0, or the step resumed from
@@ -100,6 +107,7 @@ struct TrainReport {
   double best_loss = 0;           ///< the best checkpoint's (validation or training) loss
   double samples_per_s = 0;       ///< training throughput of this process
   double wall_s = 0;
+  StepSplit split;  ///< also the last line of metrics.jsonl ("kind": "timing")
   std::string last_checkpoint, best_checkpoint;
 };
 
