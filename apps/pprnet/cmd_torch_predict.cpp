@@ -15,10 +15,14 @@
 #include "pprnet/io/scene_io.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <nlohmann/json.hpp>
 
 #include <cstdio>
+#include <filesystem>
 #include <memory>
+#include <string>
+#include <vector>
 
 namespace {
 
@@ -202,7 +206,30 @@ void setup(CLI::App& root) {
       ->check(pprnet::cli::thread_count())
       ->capture_default_str();
   cmd->add_flag("--quiet", c->quiet, "No progress line");
-  cmd->callback([c] { run_predict(*c); });
+  cmd->callback([c, cmd] {
+    // The inference settings `pprnet fit` chose on validation
+    // (MODEL_DIR/inference.json) are this model's defaults; options given
+    // on the command line win.
+    const std::filesystem::path inf = std::filesystem::path(c->model).parent_path() / "inference.json";
+    if (std::filesystem::is_regular_file(inf)) {
+      const nlohmann::json j = pprnet::io::read_json_file(inf.string());
+      std::vector<std::string> used;
+      if (cmd->count("--visibility-threshold") == 0 && j.contains("visibility_threshold")) {
+        c->opt.visibility_threshold = j.at("visibility_threshold").get<double>();
+        used.push_back(fmt::format("--visibility-threshold {}", c->opt.visibility_threshold));
+      }
+      if (cmd->count("--min-members") == 0 && j.contains("min_members")) {
+        c->opt.min_members = j.at("min_members").get<int64_t>();
+        PPRNET_CHECK(c->opt.min_members >= 1 && c->opt.min_members <= pprnet::cli::kMaxPoints,
+                     "{}: min_members {} out of range", inf.string(), c->opt.min_members);
+        used.push_back(fmt::format("--min-members {}", c->opt.min_members));
+      }
+      if (!used.empty() && !c->quiet)
+        std::fprintf(stderr, "predict: the model's settings (%s): %s\n", inf.c_str(),
+                     fmt::format("{}", fmt::join(used, " ")).c_str());
+    }
+    run_predict(*c);
+  });
 }
 PPRNET_REGISTER_COMMAND(setup);
 

@@ -45,6 +45,14 @@ done
 # Training resumed from the checkpoint rather than starting over.
 grep -q -- "--resume" "$T/work/logs/train.log" || fail "no --resume in the training log"
 
+# The settings fit chose are the model's defaults in predict; given options win.
+"$EXE" predict --model "$T/model/model.ckpt" --dataset "$T/work/test" --out "$T/pred" \
+  > "$T/out4" 2> "$T/err4" || fail "predict with the fitted model failed: $(tail -3 "$T/err4")"
+grep -q "the model's settings" "$T/err4" || fail "predict did not use inference.json: $(cat "$T/err4")"
+"$EXE" predict --model "$T/model/model.ckpt" --dataset "$T/work/test" --out "$T/pred2" \
+  --visibility-threshold 0.3 --min-members 5 > "$T/out5" 2> "$T/err5" || fail "predict failed"
+! grep -q "the model's settings" "$T/err5" || fail "inference.json overrode given options"
+
 # 3. A changed option is refused, naming it; the finished fit is untouched.
 if "$EXE" "${ARGS[@]}" --seed 7 > "$T/out3" 2> "$T/err3"; then
   fail "a changed --seed was accepted"
