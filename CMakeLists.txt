@@ -69,8 +69,14 @@ endif()
 # command file registers itself (see apps/pprnet/command.h).
 # ---------------------------------------------------------------------------
 file(GLOB PPRNET_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/pprnet/*.cpp)
+# The commands that need LibTorch (the network), left out of a torch-free
+# build; files are named after their commands (cmd_bench_net.cpp: `pprnet
+# bench net`).
+set(PPRNET_TORCH_COMMANDS bench_net bench_predict bench_train benchmark fit predict serve train)
 if(NOT PPRNET_WITH_TORCH)
-  list(FILTER PPRNET_CLI_SOURCES EXCLUDE REGEX "cmd_torch_.*\\.cpp$")
+  foreach(c ${PPRNET_TORCH_COMMANDS})
+    list(REMOVE_ITEM PPRNET_CLI_SOURCES ${PROJECT_SOURCE_DIR}/apps/pprnet/cmd_${c}.cpp)
+  endforeach()
 endif()
 add_executable(pprnet ${PPRNET_CLI_SOURCES})
 target_include_directories(pprnet PRIVATE ${PROJECT_SOURCE_DIR}/apps/pprnet)
