@@ -50,10 +50,6 @@ struct Args {
 
 using pprnet::cli::self_exe;
 
-pid_t spawn(const std::vector<std::string>& args, const std::vector<std::string>& extra_env,
-            const std::string& log) {
-  return pprnet::cli::spawn_child(args, extra_env, log);
-}
 
 struct RunResult {
   double wall_s = 0;
@@ -101,7 +97,7 @@ RunResult run_trainers(const fs::path& tmp, const std::string& data,
     } else if (threads > 0) {
       env.push_back("OMP_NUM_THREADS=" + std::to_string(threads));
     }
-    pids.push_back(spawn(args, env, log));
+    pids.push_back(pprnet::cli::spawn_child(args, env, log));
   }
   RunResult res;
   bool ok = true;
@@ -128,9 +124,10 @@ void run(const Args& a) {
   std::string data = a.data;
   if (data.empty()) {
     data = (tmp / "data").string();
-    const pid_t pid = spawn({self_exe(), "generate", "--part", a.part, "--out", data, "--scenes",
-                             std::to_string(a.scenes), "--seed", "5", "--force"},
-                            {}, (tmp / "generate.log").string());
+    const pid_t pid = pprnet::cli::spawn_child(
+        {self_exe(), "generate", "--part", a.part, "--out", data, "--scenes",
+         std::to_string(a.scenes), "--seed", "5", "--force"},
+        {}, (tmp / "generate.log").string());
     PPRNET_CHECK(pprnet::cli::wait_child(pid).ok, "bench train: generating the data failed; see {}",
                  (tmp / "generate.log").string());
   }

@@ -362,7 +362,6 @@ void Fit::stage_train() {
   st_["reserve_s"] = reserve;
   auto& rounds = st_["rounds"];
   int epochs_done = rounds.empty() ? 0 : rounds.back().value("epochs", 0);
-  const auto t = Clock::now();
   for (int r = static_cast<int>(rounds.size());; ++r) {
     const double left = budget() - reserve - elapsed();
     const double epoch_s = st_.value("epoch_s", 0.0);
@@ -411,7 +410,7 @@ void Fit::stage_train() {
     children(fmt::format("training round {}", r + 1), "train", args, env);
     const double round_s = std::chrono::duration<double>(Clock::now() - rt).count();
     if (target > epochs_done && r == 0) st_["epoch_s"] = round_s / (target - epochs_done);
-    else if (target > epochs_done)  // a running mean, weighted by epochs
+    else if (target > epochs_done)  // a running mean of the rounds' epoch times
       st_["epoch_s"] = 0.5 * st_.value("epoch_s", 0.0) + 0.5 * round_s / (target - epochs_done);
     epochs_done = target;
     watch_metrics_.clear();
@@ -444,7 +443,6 @@ void Fit::stage_train() {
     save();
     progress(true);
   }
-  (void)t;
   detail_.clear();
   st_["stage"] = "tune";
   save();
