@@ -7,6 +7,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 
@@ -109,6 +110,45 @@ TEST_F(CheckpointTest, ConfigMismatchIsNamed) {
   const std::string e = error_of([&] { load_checkpoint(path("c.ckpt"), other); });
   EXPECT_THAT(e, HasSubstr("c.ckpt"));
   EXPECT_THAT(e, HasSubstr("num_classes"));
+}
+
+TEST_F(CheckpointTest, InitMatchingWeightsCarriesTheBackboneIntoMoreClasses) {
+  torch::manual_seed(3);
+  PPRNet one(tiny_config(1));
+  save_checkpoint(path("one.ckpt"), one);
+  torch::manual_seed(4);
+  PPRNet three(tiny_config(3));
+  const auto fresh = init_matching_weights(path("one.ckpt"), three);
+  // Every backbone tensor (sa*, fp*) is copied; the semantic head and the
+  // pose heads' first layers (their input grows by the class scores) stay fresh.
+  const auto src = one->named_parameters();
+  int copied = 0;
+  for (const auto& p : three->named_parameters()) {
+    const bool is_fresh = std::find(fresh.begin(), fresh.end(), p.key()) != fresh.end();
+    const bool backbone = p.key().rfind("sa", 0) == 0 || p.key().rfind("fp", 0) == 0;
+    if (backbone) {
+      EXPECT_FALSE(is_fresh) << p.key();
+      ASSERT_TRUE(src.contains(p.key())) << p.key();
+      EXPECT_TRUE(torch::equal(p.value(), src[p.key()])) << p.key();
+      ++copied;
+    }
+    if (p.key().rfind("semantic_head", 0) == 0) {
+      EXPECT_TRUE(is_fresh) << p.key();
+    }
+  }
+  EXPECT_GT(copied, 0);
+  EXPECT_NE(std::find(fresh.begin(), fresh.end(), "translation_head.conv0.weight"), fresh.end());
+  // A deeper layer of a pose head has the same shape in both: copied.
+  EXPECT_TRUE(torch::equal(three->named_parameters()["rotation_head.conv1.weight"],
+                           src["rotation_head.conv1.weight"]));
+
+  // Anything else that differs is refused, named.
+  NetConfig other = tiny_config(3);
+  other.fp = {{16, 12}, {16}};
+  PPRNet wrong(other);
+  const std::string e = error_of([&] { init_matching_weights(path("one.ckpt"), wrong); });
+  EXPECT_THAT(e, HasSubstr("one.ckpt"));
+  EXPECT_THAT(e, HasSubstr("fp"));
 }
 
 TEST_F(CheckpointTest, TensorShapeMismatchAndMissingTensorAreNamed) {

@@ -131,11 +131,36 @@ void load_tensors(torch::nn::Module& module, torch::serialize::InputArchive& ar,
   }
 }
 
-std::string config_difference(const NetConfig& a, const NetConfig& b) {
+/// Copies the tensors of `module` that `ar` holds with the same name and
+/// shape; appends the dotted names of the others to `fresh`.
+void load_matching_tensors(torch::nn::Module& module, torch::serialize::InputArchive& ar,
+                           const std::string& prefix, std::vector<std::string>& fresh) {
+  torch::NoGradGuard no_grad;
+  auto load_one = [&](const std::string& name, torch::Tensor& dst, bool is_buffer) {
+    torch::Tensor src;
+    if (ar.try_read(name, src, is_buffer) && src.sizes() == dst.sizes())
+      dst.copy_(src);
+    else
+      fresh.push_back(prefix + name);
+  };
+  for (auto& p : module.named_parameters(/*recurse=*/false)) load_one(p.key(), p.value(), false);
+  for (auto& b : module.named_buffers(/*recurse=*/false)) load_one(b.key(), b.value(), true);
+  for (auto& child : module.named_children()) {
+    torch::serialize::InputArchive sub;
+    if (!ar.try_read(child.key(), sub)) {
+      for (auto& p : child.value()->named_parameters()) fresh.push_back(prefix + child.key() + "." + p.key());
+      continue;
+    }
+    load_matching_tensors(*child.value(), sub, prefix + child.key() + ".", fresh);
+  }
+}
+
+std::string config_difference(const NetConfig& a, const NetConfig& b, bool ignore_classes = false) {
   const nlohmann::json ja = to_json(a), jb = to_json(b);
   std::string diff;
   for (auto it = ja.begin(); it != ja.end(); ++it) {
     if (it.key() == "preset" || it.key() == "bn_momentum") continue;  // not architecture
+    if (ignore_classes && it.key() == "num_classes") continue;
     if (!jb.contains(it.key()) || jb[it.key()] != it.value()) {
       if (!diff.empty()) diff += ", ";
       diff += fmt::format("{} (file {}, network {})", it.key(), it.value().dump(),
@@ -176,6 +201,22 @@ void save_checkpoint(const std::string& path, PPRNet& net, const torch::optim::O
   put_u64(bytes, len);
   put_u64(bytes, sum);
   io::write_file_atomic(path, bytes);
+}
+
+std::vector<std::string> init_matching_weights(const std::string& path, PPRNet& net) {
+  PPRNET_CHECK(!net.is_empty(), "init_matching_weights {}: the network is empty", path);
+  torch::serialize::InputArchive ar;
+  open_archive(path, ar);
+  const NetConfig saved = config_of(ar, path);
+  const std::string diff = config_difference(saved, net->config(), /*ignore_classes=*/true);
+  if (!diff.empty())
+    fail("checkpoint {}: its network differs from this one in more than the number of classes: {}",
+         path, diff);
+  torch::serialize::InputArchive model_ar;
+  if (!ar.try_read("model", model_ar)) fail("checkpoint {}: no 'model' entry", path);
+  std::vector<std::string> fresh;
+  load_matching_tensors(*net, model_ar, "", fresh);
+  return fresh;
 }
 
 NetConfig read_checkpoint_config(const std::string& path) {

@@ -24,6 +24,7 @@
 #include <nlohmann/json.hpp>
 
 #include <string>
+#include <vector>
 
 namespace pprnet::model {
 
@@ -50,6 +51,15 @@ LoadedModel load_model(const std::string& path);
 /// Returns the saved step.
 int64_t load_checkpoint(const std::string& path, PPRNet& net,
                         torch::optim::Optimizer* optimizer = nullptr);
+
+/// Initialises a network from another one's weights where the two differ
+/// only in the number of classes (a mixed-bin model started from a
+/// single-part one): every tensor whose name and shape agree is copied, the
+/// others — the semantic head, and the first layer of each pose head, whose
+/// input grows by the class scores — keep their fresh initialisation.
+/// Throws pprnet::Error when the configs differ in anything but
+/// num_classes (naming the fields). Returns the names left fresh.
+std::vector<std::string> init_matching_weights(const std::string& path, PPRNet& net);
 
 /// Only the saved config (cheap: no weights are copied).
 NetConfig read_checkpoint_config(const std::string& path);

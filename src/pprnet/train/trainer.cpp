@@ -362,8 +362,18 @@ TrainReport train(const TrainOptions& o) {
                    resumed_meta["seed"].get<uint64_t>());
     if (chief) log::info("resuming {} at step {}", last_path, step);
   } else if (init) {
-    model::load_checkpoint(o.init_from, net, nullptr);  // weights only; a fresh schedule
-    if (chief) log::info("initialised from the weights of {}", o.init_from);
+    // Weights only; a fresh schedule. A checkpoint with another number of
+    // classes (a single-part model starting a mixed bin) gives what fits.
+    if (model::read_checkpoint_config(o.init_from).num_classes == cfg.num_classes) {
+      model::load_checkpoint(o.init_from, net, nullptr);
+      if (chief) log::info("initialised from the weights of {}", o.init_from);
+    } else {
+      const auto fresh = model::init_matching_weights(o.init_from, net);
+      if (chief)
+        log::info("initialised from the weights of {} where they fit ({} tensors left fresh: the "
+                  "semantic head and the pose heads' first layers)",
+                  o.init_from, fresh.size());
+    }
   }
   {
     std::vector<torch::Tensor> params;
