@@ -59,7 +59,7 @@ if(PPRNET_WITH_TORCH)
   pprnet_module(infer  DEPS pprnet_core pprnet_geometry pprnet_io pprnet_cloud pprnet_cluster
                 pprnet_data pprnet_grasp pprnet_model pprnet_registration pprnet_render
                 pprnet_torch)
-  pprnet_module(serve  DEPS pprnet_core pprnet_io pprnet_infer pprnet_httplib)
+  pprnet_module(serve  DEPS pprnet_core pprnet_io pprnet_data pprnet_infer pprnet_httplib)
   pprnet_module(benchmark DEPS pprnet_core pprnet_io pprnet_data pprnet_eval pprnet_infer
                 pprnet_baseline)
 endif()
@@ -117,6 +117,10 @@ if(PPRNET_BUILD_TESTS)
     add_test(NAME cli_fit_resume
              COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/fit_resume.sh $<TARGET_FILE:pprnet>)
     set_tests_properties(cli_fit_resume PROPERTIES TIMEOUT 600 LABELS cli)
+    add_test(NAME cli_fit_mixed
+             COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/fit_mixed.sh $<TARGET_FILE:pprnet>
+                     ${PROJECT_SOURCE_DIR}/models)
+    set_tests_properties(cli_fit_mixed PROPERTIES TIMEOUT 600 LABELS cli)
   endif()
 endif()
 if(PPRNET_BUILD_BENCH)

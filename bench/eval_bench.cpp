@@ -56,14 +56,14 @@ std::vector<SceneInput> synthetic(int scenes, int instances, uint32_t seed) {
     SceneInput& s = out[i];
     s.name = "scene_" + std::to_string(i);
     for (int k = 0; k < instances; ++k) {
-      io::GtInstance g;
+      GtInstance g;
       g.T_world_obj = {random_rotation(rng), Vec3(0.4 * u(rng), 0.3 * u(rng), 0.2 * u(rng))};
       g.occlusion_rate = u(rng);
       g.segmentation_id = k + 1;
       s.gt.push_back(g);
     }
     for (int k = 0; k < instances; ++k) {
-      io::Detection d;
+      ScoredPose d;
       const double p = u(rng);
       if (p < 0.85 || p >= 0.95) {
         const auto& g = s.gt[k].T_world_obj;

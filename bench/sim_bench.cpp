@@ -6,11 +6,12 @@
 // cpu_s_per_state (process CPU time), steps_per_state,
 // max_penetration_mm (exact meshes, last state), in_tote.
 #include "pprnet/sim/parts.h"
+
+#include "pprnet/core/stopwatch.h"
 #include "pprnet/sim/pile.h"
 
 #include <benchmark/benchmark.h>
 
-#include <chrono>
 #include <ctime>
 
 namespace {
@@ -28,11 +29,11 @@ void BM_Cycle(benchmark::State& state, const std::string& part, int n, int batch
   uint64_t seed = 1;
   for (auto _ : state) {
     opt.seed = seed++;
-    const auto t0 = std::chrono::steady_clock::now();
+    const pprnet::Stopwatch t0;
     const std::clock_t c0 = std::clock();
     const auto cycle = simulate_cycle(parts, opt);
     cpu += static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
-    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    seconds += t0.s();
     for (const auto& s : cycle) steps += s.steps;
     states += static_cast<int>(cycle.size());
     state.PauseTiming();

@@ -17,11 +17,11 @@
 #include "child_process.h"
 #include "command.h"
 #include "pprnet/core/error.h"
+#include "pprnet/core/stopwatch.h"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
-#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -50,7 +50,6 @@ struct Args {
 
 using pprnet::cli::self_exe;
 
-
 struct RunResult {
   double wall_s = 0;
   double peak_rss_mb = 0;  // largest child's
@@ -66,7 +65,7 @@ RunResult run_trainers(const fs::path& tmp, const std::string& data,
   const fs::path out = tmp / ("run_" + tag);
   fs::remove_all(out);
   const std::string log = (tmp / "bench_train.log").string();
-  const auto t0 = std::chrono::steady_clock::now();
+  const pprnet::Stopwatch t0;
   std::vector<pid_t> pids;
   for (int r = 0; r < ranks; ++r) {
     std::vector<std::string> args = {self_exe(),
@@ -106,7 +105,7 @@ RunResult run_trainers(const fs::path& tmp, const std::string& data,
     ok = ok && e.ok;
     res.peak_rss_mb = std::max(res.peak_rss_mb, e.peak_rss_mb);
   }
-  res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  res.wall_s = t0.s();
   PPRNET_CHECK(ok, "bench train: a trainer process failed ({} ranks, preset {}); see {}", ranks,
                preset, log);
   std::ifstream metrics(out / "metrics.jsonl");

@@ -2,6 +2,7 @@
 // (see docs/evaluation.md). Thin: parses options, calls pprnet_eval, prints.
 #include "command.h"
 #include "pprnet/core/error.h"
+#include "pprnet/core/stopwatch.h"
 #include "pprnet/eval/evaluation.h"
 #include "pprnet/eval/pr_plot.h"
 #include "pprnet/eval/report.h"
@@ -10,7 +11,6 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
-#include <chrono>
 #include <cstdio>
 #include <map>
 #include <memory>
@@ -28,10 +28,6 @@ struct EvalCliOptions {
   bool skip_missing = false;
   std::string plot;
 };
-
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 
 void run_eval(const EvalCliOptions& o) {
   using namespace pprnet;
@@ -67,13 +63,13 @@ void run_eval(const EvalCliOptions& o) {
     per_class[id] = io::read_poseutils(spec.substr(eq + 1));
   }
 
-  const auto t_load = std::chrono::steady_clock::now();
+  const Stopwatch t_load;
   const auto scenes = eval::load_scenes(
       o.gt_dir, o.results_dir,
       o.skip_missing ? eval::MissingResults::Skip : eval::MissingResults::EmptyScene);
-  const double load_s = seconds_since(t_load);
+  const double load_s = t_load.s();
 
-  const auto t_eval = std::chrono::steady_clock::now();
+  const Stopwatch t_eval;
   nlohmann::json j;
   std::string text;
   std::vector<eval::PrSeries> series;
@@ -93,7 +89,7 @@ void run_eval(const EvalCliOptions& o) {
     series.push_back({"mean", r.mean_curve});
     title = fmt::format("Mean precision-recall curve, AP = {:.4f}", r.ap);
   }
-  const double eval_s = seconds_since(t_eval);
+  const double eval_s = t_eval.s();
 
   if (!o.plot.empty()) {
     eval::PrPlotOptions po;

@@ -38,6 +38,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -335,6 +336,36 @@ void Fit::stage_data() {
   save();
 }
 
+/// The number of finished epochs a run's metrics.jsonl records (0 when absent).
+int epoch_lines(const fs::path& metrics) {
+  std::ifstream in(metrics);
+  int n = 0;
+  for (std::string line; std::getline(in, line);)
+    n += line.find("\"kind\":\"epoch\"") != std::string::npos;
+  return n;
+}
+
+/// `pprnet eval` of the predictions `pred` on the dataset `dir`: one
+/// poseutils.json, or for a mixed bin CLASS=FILE per class in the order of
+/// dataset.json's "classes" (the class ids of gt/ and of the model).
+std::vector<std::string> eval_args(const fs::path& dir, const fs::path& pred) {
+  std::vector<std::string> a{"eval", "--gt", (dir / "gt").string(), "--results", pred.string(),
+                             "--json"};
+  if (fs::exists(dir / "poseutils.json")) {
+    a.insert(a.end(), {"--poseutils", (dir / "poseutils.json").string()});
+    return a;
+  }
+  const json m = pprnet::io::read_json_file((dir / "dataset.json").string());
+  PPRNET_CHECK(m.contains("classes") && m["classes"].is_array() && !m["classes"].empty(),
+               "{}: neither poseutils.json nor the classes of dataset.json", dir.string());
+  for (size_t c = 0; c < m["classes"].size(); ++c)
+    a.insert(a.end(), {"--poseutils",
+                       fmt::format("{}={}", c,
+                                   (dir / "objects" / m["classes"][c].get<std::string>() /
+                                    "poseutils.json").string())});
+  return a;
+}
+
 double Fit::val_ap(const std::string& ckpt, const std::string& tag,
                    const std::vector<std::string>& extra, json* full) {
   const fs::path pred = work_ / ("pred-val-" + tag);
@@ -345,8 +376,7 @@ double Fit::val_ap(const std::string& ckpt, const std::string& tag,
   child("predicting the validation heaps", "predict-val", args);
   const json r = json::parse(child_json(
       "evaluating on the validation heaps", "eval-val",
-      {"eval", "--gt", (work_ / "val" / "gt").string(), "--results", pred.string(), "--poseutils",
-       (work_ / "val" / "poseutils.json").string(), "--json"}));
+      eval_args(work_ / "val", pred)));
   fs::remove_all(pred);
   if (full != nullptr) *full = r;
   return r.value("AP", 0.0);
@@ -407,12 +437,32 @@ void Fit::stage_train() {
       args.push_back(x);
       env.push_back({fmt::format("OMP_NUM_THREADS={}", R > 1 ? 1 : 2)});
     }
+    const int epochs_before = epoch_lines(run / "metrics.jsonl");
     children(fmt::format("training round {}", r + 1), "train", args, env);
     const double round_s = std::chrono::duration<double>(Clock::now() - rt).count();
-    if (target > epochs_done && r == 0) st_["epoch_s"] = round_s / (target - epochs_done);
-    else if (target > epochs_done)  // a running mean of the rounds' epoch times
-      st_["epoch_s"] = 0.5 * st_.value("epoch_s", 0.0) + 0.5 * round_s / (target - epochs_done);
+    // The epoch time from the epochs this call trained: a round resumed after
+    // a stop in its validation trains none (its checkpoint is already at the
+    // target), and its few seconds must not plan the rest of the budget.
+    const int trained = epoch_lines(run / "metrics.jsonl") - epochs_before;
+    if (trained <= 0) {
+      std::fprintf(stderr,
+                   "fit: round %d: no epoch trained in this call (the round had finished before "
+                   "the stop); the epoch time stays %.1f s\n",
+                   r + 1, st_.value("epoch_s", 0.0));
+    } else if (!st_.contains("epoch_s") || st_.value("epoch_s", 0.0) <= 0) {
+      st_["epoch_s"] = round_s / trained;
+    } else {  // a running mean of the rounds' epoch times
+      st_["epoch_s"] = 0.5 * st_.value("epoch_s", 0.0) + 0.5 * round_s / trained;
+    }
     epochs_done = target;
+    if (std::getenv("PPRNET_FIT_TEST_STOP_BEFORE_VALIDATION") != nullptr && r == 0 &&
+        !st_.contains("test_stopped")) {
+      // Tests only: a stop between a round's training and its validation.
+      st_["test_stopped"] = true;
+      save();
+      std::fprintf(stderr, "fit: stopped before validation (PPRNET_FIT_TEST_STOP_BEFORE_VALIDATION)\n");
+      std::exit(3);
+    }
     watch_metrics_.clear();
     // The round's checkpoint on validation: the time-to-AP curve.
     stage_ = fmt::format("train round {} validation", r + 1);
@@ -511,9 +561,10 @@ void Fit::stage_eval() {
     child(std::string("predicting the test heaps (") + r.key + ")", "predict-test", args);
     ev[r.key] = json::parse(child_json(
         "evaluating on the test heaps", "eval-test",
-        {"eval", "--gt", (work_ / "test" / "gt").string(), "--results", pred.string(),
-         "--poseutils", (work_ / "test" / "poseutils.json").string(), "--json"}));
+        eval_args(work_ / "test", pred)));
     ev[r.key].erase("scenes");  // the per-scene table stays in the work folder
+    if (ev[r.key].contains("classes"))
+      for (auto& [c, e] : ev[r.key]["classes"].items()) e.erase("scenes");
     st_["eval"] = ev;
     save();
   }
@@ -576,7 +627,9 @@ void Fit::stage_card() {
   if (ev.contains("empty-bin") && ev["empty-bin"].contains("classes")) {
     md += "\nPer class (empty-bin, no ICP):\n\n| class | AP |\n|---|---|\n";
     for (const auto& [c, e] : ev["empty-bin"]["classes"].items())
-      md += fmt::format("| {} | {:.3f} |\n", c, e.value("AP", 0.0));
+      md += fmt::format("| {} {} | {:.3f} |\n", c,
+                        std::stoul(c) < a_.parts.size() ? "`" + a_.parts[std::stoul(c)] + "`" : "",
+                        e.value("AP", 0.0));
   }
   if (st_.contains("latency")) {
     const json& l = st_["latency"];

@@ -83,40 +83,13 @@ void run_predict(PredictCli& c) {
   DepthImage depth;
   if (!c.depth.empty()) {
     PPRNET_CHECK(!c.camera.empty(), "--depth needs --camera camera_params.txt");
-    const Camera cam = io::read_camera_params(c.camera);
-    const Image16 raw = io::read_png16(c.depth, cam.width, cam.height);
-    PPRNET_CHECK(raw.width == cam.width && raw.height == cam.height,
-                 "depth image {} is {}x{} but camera {} says {}x{}", c.depth, raw.width, raw.height,
-                 c.camera, cam.width, cam.height);
-    depth = io::decode_depth_image(raw, cam.clip_start, cam.clip_end);
     // One scene: no crop unless the user gives what it needs (an empty-bin
     // capture, a box, or — as an oracle — a segmentation image).
     const data::CropSpec spec = cli::crop_spec(
         c.crop, c.seg.empty() ? cloud::CropKind::None : cloud::CropKind::OracleSegmentation);
-    cloud::CropOptions crop;
-    Image16 seg;
-    cloud::EmptyBin reference;
-    switch (spec.kind) {
-      case cloud::CropKind::None: break;
-      case cloud::CropKind::OracleSegmentation:
-        PPRNET_CHECK(!c.seg.empty(), "--crop oracle-segmentation needs --seg PNG");
-        seg = io::read_png16(c.seg, cam.width, cam.height);
-        crop.mode = cloud::CropOptions::Mode::Segmentation;
-        break;
-      case cloud::CropKind::EmptyBin:
-        PPRNET_CHECK(!spec.empty_bin_file.empty(), "--crop empty-bin needs --empty-bin PNG");
-        reference = data::read_empty_bin(spec.empty_bin_file, cam, spec.reference_median_radius);
-        crop = cloud::empty_bin_crop(reference, spec.reference_margin, spec.reference_sigmas);
-        break;
-      case cloud::CropKind::BinBox:
-        PPRNET_CHECK(!spec.box_world.isEmpty(), "--crop bin-box needs --bin-box BOX");
-        crop.mode = cloud::CropOptions::Mode::BinBox;
-        crop.box_world = spec.box_world;
-        break;
-    }
-    PPRNET_CHECK(c.seg.empty() || spec.kind == cloud::CropKind::OracleSegmentation,
-                 "--seg is the ground-truth mask: it goes with --crop oracle-segmentation only");
-    r = predictor.predict_depth(depth, cam, c.opt, crop, seg.empty() ? nullptr : &seg);
+    data::SceneInput in = data::load_scene_input(c.depth, c.camera, spec, c.seg);
+    r = predictor.predict_depth(in.depth, in.camera, c.opt, in.crop.options, in.crop.segmentation());
+    depth = std::move(in.depth);
     if (r.cloud_points == 0)
       log::warn("{}: the crop ({}) left no point: no detection", c.depth, cloud::to_string(spec.kind));
   } else {

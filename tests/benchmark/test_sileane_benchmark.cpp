@@ -33,11 +33,11 @@ eval::SceneInput scene(const std::string& name, int n, double shift) {
   eval::SceneInput s;
   s.name = name;
   for (int i = 0; i < n; ++i) {
-    io::GtInstance g;
+    GtInstance g;
     g.T_world_obj.t = Vec3(0.2 * i, 0, 0);
     g.occlusion_rate = 0.1;
     s.gt.push_back(g);
-    io::Detection d;
+    ScoredPose d;
     d.T_world_obj = g.T_world_obj;
     d.T_world_obj.t.x() += shift;
     d.score = 1.0 - 0.01 * i;

@@ -32,7 +32,7 @@ struct Scene {
   Camera cam = small_camera();
   DepthImage depth;
   Image16 seg;
-  std::vector<io::GtInstance> gt;
+  std::vector<GtInstance> gt;
 };
 
 Scene make_scene() {
@@ -50,7 +50,7 @@ Scene make_scene() {
       s.seg(x, y) = 9;
     }
   s.depth(0, 0) = 0.0f;  // a hole
-  io::GtInstance a, b, hidden;
+  GtInstance a, b, hidden;
   a.segmentation_id = 7;
   a.T_world_obj.t = Vec3(0.1, 0.0, 0.2);
   a.T_world_obj.R = axis_angle(Vec3(1, 2, 3), 0.7);

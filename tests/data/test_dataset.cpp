@@ -68,7 +68,7 @@ SceneRecord random_scene(const std::string& name, const Camera& cam, std::mt1993
     s.segmentation.data[i] = static_cast<uint16_t>(u(rng) < 0.3 ? 0 : 1 + (i % 5));
   }
   for (int k = 1; k <= 5; ++k) {
-    io::GtInstance g;
+    GtInstance g;
     g.T_world_obj.R = Eigen::Quaterniond(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5)
                           .normalized()
                           .toRotationMatrix();
@@ -350,7 +350,7 @@ TEST(SileaneDataset, ReadsSileaneFolderWithoutManifest) {
   const fs::path dir = fs::path(tmp.sub("parts"));
   fs::create_directories(dir / "gt");
   for (int s = 0; s < 3; ++s) {
-    std::vector<io::GtInstance> gt(70 + s);
+    std::vector<GtInstance> gt(70 + s);
     for (size_t i = 0; i < gt.size(); ++i) {
       gt[i].T_world_obj.t = Vec3(0.004 * static_cast<double>(i), -0.1, 0.2);
       gt[i].segmentation_id = 65535 - static_cast<int>(i);

@@ -30,7 +30,7 @@ TEST(RenderGt, StackedBricksOcclusionIdsAndFloor) {
   TempDir tmp;
   // Two bricks (80×50×30 mm) lying flat, centred under the camera, the
   // second 50 mm higher and turned a quarter turn: it hides the middle of the first.
-  io::GtInstance low, high;
+  GtInstance low, high;
   low.T_world_obj.t = Vec3(0, 0, 0.015);
   low.segmentation_id = 700;
   high.T_world_obj.R = axis_angle(Vec3::UnitZ(), M_PI / 2);
@@ -87,7 +87,7 @@ TEST(RenderGt, StackedBricksOcclusionIdsAndFloor) {
 
 TEST(RenderGt, EmptyBinCaptureIsTheBackdropAloneSharedByTheFolder) {
   TempDir tmp;
-  io::GtInstance g;
+  GtInstance g;
   g.T_world_obj.t = Vec3(0, 0, 0.015);
   io::write_ground_truth(tmp.sub("a.json"), {g});
   g.T_world_obj.t = Vec3(0.01, 0, 0.015);
@@ -138,7 +138,7 @@ TEST(RenderGt, EmptyBinCaptureIsTheBackdropAloneSharedByTheFolder) {
 
 TEST(RenderGt, ClassWithoutObjectIsNamed) {
   TempDir tmp;
-  io::GtInstance g;
+  GtInstance g;
   g.class_id = 1;
   io::write_ground_truth(tmp.sub("g.json"), {g});
   RenderGtOptions o;

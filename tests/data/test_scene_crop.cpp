@@ -6,6 +6,9 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
+#include <iterator>
+
 namespace pprnet::data {
 namespace {
 
@@ -62,6 +65,78 @@ TEST_F(SceneCropperTest, EmptyBinCropKeepsThePartsAndDropsMostOfTheBin) {
   EXPECT_GT(part_kept, 0.9 * part_all);
   const size_t bg_all = all.size() - part_all, bg_kept = kept.size() - part_kept;
   EXPECT_LT(bg_kept, 0.25 * bg_all) << bg_kept << " of " << bg_all << " background points kept";
+}
+
+std::string file_bytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+// The one scene loader: files (predict --depth), bytes (serve) and the
+// dataset (predict --dataset) give the same camera, depth and crop.
+TEST_F(SceneCropperTest, OneLoaderFromFilesFromMemoryAndFromTheDataset) {
+  const SileaneDataset ds(dir_->sub("d"));
+  const std::string scene = ds.scene_names().back();
+  const std::string empty = ds.empty_depth_path(scene);
+  ASSERT_FALSE(empty.empty());
+  const std::string camera = (testing::fs::path(dir_->sub("d")) / "camera_params.txt").string();
+  CropSpec spec;  // empty-bin
+  spec.empty_bin_file = empty;
+  const SceneInput files = load_scene_input(ds.depth_path(scene), camera, spec);
+  const SceneInput mem = scene_input_from_memory(file_bytes(ds.depth_path(scene)), ds.camera(),
+                                                 spec, file_bytes(empty));
+  SceneCropper cropper(ds, CropSpec{});  // the dataset's own capture of the scene's cycle
+  const SceneInput from_ds = cropper.load(scene);
+  for (const SceneInput* in : {&files, &mem, &from_ds}) {
+    EXPECT_EQ(in->camera.width, ds.camera().width);
+    EXPECT_EQ(in->depth.data, from_ds.depth.data);
+    EXPECT_EQ(in->crop.options.mode, cloud::CropOptions::Mode::ReferenceDepth);
+    EXPECT_DOUBLE_EQ(in->crop.options.reference_margin, from_ds.crop.options.reference_margin);
+  }
+  const size_t kept = cloud::depth_to_cloud(from_ds.depth, from_ds.camera, from_ds.crop.options).size();
+  EXPECT_EQ(cloud::depth_to_cloud(files.depth, files.camera, files.crop.options).size(), kept);
+  EXPECT_EQ(cloud::depth_to_cloud(mem.depth, mem.camera, mem.crop.options).size(), kept);
+  EXPECT_LT(kept, cloud::depth_to_cloud(from_ds.depth, from_ds.camera).size());
+
+  // A crop outlives what made it: the copy's options still point at a live reference.
+  SceneCrop copy;
+  {
+    SceneInput tmp = load_scene_input(ds.depth_path(scene), camera, spec);
+    copy = tmp.crop;
+  }
+  EXPECT_EQ(cloud::depth_to_cloud(files.depth, files.camera, copy.options).size(), kept);
+
+  // What a crop needs and does not have is named, with how to give it.
+  CropSpec eb;
+  EXPECT_NE(message_of([&] { load_scene_input(ds.depth_path(scene), camera, eb); })
+                .find("--empty-bin"),
+            std::string::npos);
+  CropSpec box;
+  box.kind = cloud::CropKind::BinBox;
+  EXPECT_NE(message_of([&] { load_scene_input(ds.depth_path(scene), camera, box); })
+                .find("--bin-box"),
+            std::string::npos);
+  CropSpec none;
+  none.kind = cloud::CropKind::None;
+  EXPECT_NE(message_of([&] {
+              load_scene_input(ds.depth_path(scene), camera, none, ds.segmentation_path(scene));
+            }).find("oracle-segmentation"),
+            std::string::npos);
+  CropSpec oracle;
+  oracle.kind = cloud::CropKind::OracleSegmentation;
+  EXPECT_NE(load_scene_input(ds.depth_path(scene), camera, oracle, ds.segmentation_path(scene))
+                .crop.segmentation(),
+            nullptr);
+  // Bytes of another size: named as the client knows them.
+  io::write_png16(dir_->sub("small.PNG"), Image16(8, 6, 1, 1000));
+  const std::string small = file_bytes(dir_->sub("small.PNG"));
+  EXPECT_NE(message_of([&] { scene_input_from_memory(small, ds.camera(), none); })
+                .find("the depth PNG"),
+            std::string::npos);
+  EXPECT_NE(message_of([&] {
+              scene_input_from_memory(file_bytes(ds.depth_path(scene)), ds.camera(), spec, small);
+            }).find("the empty-bin PNG"),
+            std::string::npos);
 }
 
 TEST_F(SceneCropperTest, EveryKindAndItsErrors) {

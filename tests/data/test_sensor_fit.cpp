@@ -47,9 +47,9 @@ TEST(SensorFit, RecoversKnownParametersAndAlignment) {
   // A heap of parts on a floor at z = 0.
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(-0.15, 0.15), h(0.01, 0.08), a(-M_PI, M_PI);
-  std::vector<io::GtInstance> gt;
+  std::vector<GtInstance> gt;
   for (int i = 0; i < 25; ++i) {
-    io::GtInstance g;
+    GtInstance g;
     g.T_world_obj.R =
         (Eigen::AngleAxisd(a(rng), Vec3::UnitZ()) * Eigen::AngleAxisd(a(rng) / 3, Vec3::UnitX()))
             .toRotationMatrix();

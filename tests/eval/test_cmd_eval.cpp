@@ -102,10 +102,10 @@ TEST(CmdEval, JsonPlotAndErrorsOnWrittenScenes) {
   std::mt19937 rng(17);
   std::uniform_real_distribution<double> u(0, 1);
   for (int s = 0; s < 4; ++s) {
-    std::vector<pprnet::io::GtInstance> gt;
-    std::vector<pprnet::io::Detection> res;
+    std::vector<pprnet::GtInstance> gt;
+    std::vector<pprnet::ScoredPose> res;
     for (int i = 0; i < 6 + s; ++i) {
-      pprnet::io::GtInstance g;
+      pprnet::GtInstance g;
       g.T_world_obj.R = pprnet::Quat(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5)
                             .normalized()
                             .toRotationMatrix();
@@ -115,7 +115,7 @@ TEST(CmdEval, JsonPlotAndErrorsOnWrittenScenes) {
       gt.push_back(g);
       const double kind = u(rng);
       if (kind < 0.2) continue;  // missed
-      pprnet::io::Detection d;
+      pprnet::ScoredPose d;
       d.T_world_obj = g.T_world_obj;
       if (kind > 0.8)
         d.T_world_obj.t.x() += 0.03;  // a false positive

@@ -34,24 +34,24 @@ PoseUtils plain_pu(std::vector<Mat3> G = {Mat3::Identity()}) {
   return pu;
 }
 
-io::GtInstance truth(const Vec3& t, double occlusion = 0.1, const Mat3& R = Mat3::Identity(),
+GtInstance truth(const Vec3& t, double occlusion = 0.1, const Mat3& R = Mat3::Identity(),
                      int cls = -1) {
-  io::GtInstance g;
+  GtInstance g;
   g.T_world_obj = {R, t};
   g.occlusion_rate = occlusion;
   g.class_id = cls;
   return g;
 }
 
-io::Detection det(const Vec3& t, double score, const Mat3& R = Mat3::Identity(), int cls = -1) {
-  io::Detection d;
+ScoredPose det(const Vec3& t, double score, const Mat3& R = Mat3::Identity(), int cls = -1) {
+  ScoredPose d;
   d.T_world_obj = {R, t};
   d.score = score;
   d.class_id = cls;
   return d;
 }
 
-SceneInput scene(std::string name, std::vector<io::GtInstance> gt, std::vector<io::Detection> res) {
+SceneInput scene(std::string name, std::vector<GtInstance> gt, std::vector<ScoredPose> res) {
   return {std::move(name), std::move(gt), std::move(res)};
 }
 

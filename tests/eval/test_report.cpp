@@ -22,12 +22,12 @@ EvalResult two_scene_result() {
   pu.Lambda = Vec3(0.01, 0.01, 0.02).asDiagonal();
   pu.distance_threshold = 0.01;
   auto truth = [] {
-    io::GtInstance g;
+    GtInstance g;
     g.occlusion_rate = 0.1;
     return g;
   };
   auto det = [](double x, double score) {
-    io::Detection d;
+    ScoredPose d;
     d.T_world_obj.t = Vec3(x, 0, 0.001);
     d.score = score;
     return d;

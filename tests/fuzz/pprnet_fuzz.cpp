@@ -296,14 +296,14 @@ std::vector<Seed> camera_seeds() {
 
 std::vector<Seed> json_seeds() {
   std::vector<Seed> out;
-  io::GtInstance g;
+  GtInstance g;
   g.T_world_obj.t = Vec3(0.1, -0.2, 0.3);
   g.segmentation_id = 3;
   g.occlusion_rate = 0.25;
   g.class_id = 1;
   g.extra["visibility"] = 0.75;
   out.push_back({"gt.json", io::ground_truth_to_json({g, g}).dump()});
-  io::Detection det;
+  ScoredPose det;
   det.T_world_obj.R = Quat(0.5, 0.5, 0.5, 0.5).toRotationMatrix();
   det.score = 0.9;
   out.push_back({"results.json", io::results_to_json({det}).dump(1)});
@@ -325,6 +325,7 @@ std::vector<Seed> json_seeds() {
   out.push_back({"object_list.json",
                  R"({"name": "b", "mesh": "/x/b.obj", "symmetry": [[[1,0,0],[0,1,0],[0,0,1]],)"
                  R"([[-1,0,0],[0,-1,0],[0,0,1]]]})"});
+  out.push_back({"camera.json", io::camera_to_json(default_camera()).dump()});
   return out;
 }
 
@@ -539,7 +540,7 @@ void run_one(const std::string& family, const std::string& kind, const std::stri
     const std::string p = g_tmp + "/in.png";
     write_file(p, bytes);
     attempt([&] { (void)io::read_png16(p); });
-    attempt([&] { (void)io::read_png16(p, 7, 5); });
+    attempt([&] { (void)io::decode_png16(bytes, "fuzz.png", 7, 5); });  // serve's path
     attempt([&] { (void)io::read_png_rgba(p); });
   } else if (family == "camera") {
     attempt([&] { (void)io::parse_camera_params(bytes, "fuzz_camera_params.txt"); });
@@ -550,6 +551,16 @@ void run_one(const std::string& family, const std::string& kind, const std::stri
     attempt([&] { (void)io::read_results(p); });
     attempt([&] { (void)io::read_poseutils(p); });
     attempt([&] { (void)io::read_object_description(p); });
+    // A request's camera object (serve): the JSON text parsed as serve does.
+    attempt([&] {
+      nlohmann::json j;
+      try {
+        j = nlohmann::json::parse(bytes);
+      } catch (const nlohmann::json::exception&) {
+        throw Error("fuzz: not JSON");
+      }
+      (void)io::camera_from_json(j, "camera");
+    });
   } else {
     throw std::runtime_error("unknown family " + family);
   }

@@ -8,6 +8,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <random>
 #include <string>
 #include <vector>
@@ -242,4 +243,40 @@ TEST(CameraIo, AcceptsSpacesAndCrLf) {
   const Camera c = io::parse_camera_params(crlf, "text");
   EXPECT_EQ(c.width, 506);
   EXPECT_DOUBLE_EQ(c.T_world_cam.t.z(), 1.5);
+}
+
+// The camera as JSON (serve's "camera" object): round trip, and every
+// missing or bad field named, as the file's keys are.
+TEST(CameraIo, JsonRoundTripAndErrors) {
+  Camera c = default_camera();
+  c.T_world_cam.R = Quat(0.2, 0.9, -0.1, 0.3).normalized().toRotationMatrix();
+  c.T_world_cam.t = Vec3(0.1, -0.2, 1.3);
+  const nlohmann::json j = io::camera_to_json(c);
+  const Camera r = io::camera_from_json(j, "camera");
+  EXPECT_EQ(r.width, c.width);
+  EXPECT_EQ(r.fu, c.fu);
+  EXPECT_EQ(r.cv, c.cv);
+  EXPECT_EQ(r.clip_end, c.clip_end);
+  EXPECT_EQ(r.T_world_cam.t, c.T_world_cam.t);
+  EXPECT_LT((r.T_world_cam.R - c.T_world_cam.R).cwiseAbs().maxCoeff(), 1e-14);
+  // The file and the JSON give the same camera.
+  const Camera f = io::parse_camera_params(io::camera_params_to_string(c), "t");
+  EXPECT_EQ(f.cu, r.cu);
+
+  auto broken = [&](const std::function<void(nlohmann::json&)>& edit) {
+    nlohmann::json b = j;
+    edit(b);
+    return error_of([&] { io::camera_from_json(b, "camera"); });
+  };
+  EXPECT_NE(broken([](auto& b) { b.erase("fu"); }).find("\"fu\""), std::string::npos);
+  EXPECT_NE(broken([](auto& b) { b["width"] = 10.5; }).find("\"width\""), std::string::npos);
+  EXPECT_NE(broken([](auto& b) { b["width"] = -3; }).find("\"width\""), std::string::npos);
+  EXPECT_NE(broken([](auto& b) { b["cu"] = "1"; }).find("\"cu\""), std::string::npos);
+  EXPECT_NE(broken([](auto& b) { b["location"] = {1, 2}; }).find("\"location\""),
+            std::string::npos);
+  EXPECT_NE(broken([](auto& b) { b["rotation"] = {2, 0, 0, 0}; }).find("quaternion"),
+            std::string::npos);
+  EXPECT_NE(broken([](auto& b) { b["fu"] = 1e300; }).find("camera"), std::string::npos);
+  EXPECT_NE(error_of([] { io::camera_from_json(nlohmann::json::array(), "camera"); }).find("object"),
+            std::string::npos);
 }

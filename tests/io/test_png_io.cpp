@@ -201,3 +201,22 @@ TEST(PngIo, ReadRgbaAddsOpaqueAlphaAndRefusesCorruptFiles) {
     EXPECT_NE(e.find(cut), std::string::npos) << "cut at " << n << ": " << e;
   }
 }
+
+// From memory (serve's request bodies): the same pixels as the file, the
+// expected size checked from the header, errors named by `where`.
+TEST(PngIo, DecodeFromBytesMatchesTheFile) {
+  const Image16 img = random_image16(23, 11, 9);
+  const std::string path = tmp_path("mem16.png");
+  io::write_png16(path, img);
+  const std::string bytes = read_bytes(path);
+  const Image16 back = io::decode_png16(bytes, "the depth PNG", 23, 11);
+  EXPECT_EQ(back.data, img.data);
+  EXPECT_EQ(back.width, 23);
+  const std::string wrong = error_of([&] { io::decode_png16(bytes, "the depth PNG", 24, 11); });
+  EXPECT_NE(wrong.find("the depth PNG"), std::string::npos) << wrong;
+  EXPECT_NE(wrong.find("expected 24x11"), std::string::npos) << wrong;
+  const std::string cut =
+      error_of([&] { io::decode_png16(bytes.substr(0, bytes.size() / 2), "the depth PNG"); });
+  EXPECT_NE(cut.find("the depth PNG"), std::string::npos) << cut;
+  EXPECT_FALSE(error_of([&] { io::decode_png16("", "x"); }).empty());
+}

@@ -57,9 +57,9 @@ std::string gt_entry(const std::string& R = "[[1,0,0],[0,1,0],[0,0,1]]",
 TEST(SceneIo, GroundTruthRoundTripIsExact) {
   std::mt19937 rng(1);
   std::uniform_real_distribution<double> u(-1, 1);
-  std::vector<io::GtInstance> gt;
+  std::vector<GtInstance> gt;
   for (int k = 0; k < 50; ++k) {
-    io::GtInstance g;
+    GtInstance g;
     g.T_world_obj.R = random_rotation(rng);
     g.T_world_obj.t = Vec3(u(rng), u(rng), u(rng));
     g.segmentation_id = 65535 - k;

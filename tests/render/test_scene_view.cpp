@@ -90,7 +90,7 @@ TEST(SceneView, DrawsOutlinesLabelsAndLegend) {
     }
   }
   depth(0, 0) = 0;  // no depth
-  std::vector<io::GtInstance> gt(3);
+  std::vector<GtInstance> gt(3);
   gt[0].segmentation_id = 300;
   gt[0].occlusion_rate = 0.1;
   gt[1].segmentation_id = 7;

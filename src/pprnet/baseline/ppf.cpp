@@ -50,9 +50,9 @@ PpfDetector::PpfDetector(const TriangleMesh& mesh, const PpfOptions& opts)
 
 PpfDetector::~PpfDetector() = default;
 
-std::vector<io::Detection> PpfDetector::detect(const cloud::PointCloud& scene,
+std::vector<ScoredPose> PpfDetector::detect(const cloud::PointCloud& scene,
                                                const Camera& cam) const {
-  std::vector<io::Detection> out;
+  std::vector<ScoredPose> out;
   if (scene.size() < 10) return out;
   // Random subset, then normals oriented towards the camera (origin).
   std::vector<size_t> idx(scene.size());
@@ -135,7 +135,7 @@ std::vector<io::Detection> PpfDetector::detect(const cloud::PointCloud& scene,
     kept = suppress(std::move(kept), opts_.max_results);
   }
   for (const auto& h : kept) {
-    io::Detection d;
+    ScoredPose d;
     d.T_world_obj = cam.T_world_cam * h.T_cam_obj;
     d.score = h.score;
     d.extra["method"] = "ppf";

@@ -61,7 +61,7 @@ class PpfDetector {
   PpfDetector& operator=(const PpfDetector&) = delete;
 
   /// Detections in one scene (`scene` in the camera frame of `cam`).
-  std::vector<io::Detection> detect(const cloud::PointCloud& scene, const Camera& cam) const;
+  std::vector<ScoredPose> detect(const cloud::PointCloud& scene, const Camera& cam) const;
   double diameter() const { return diameter_; }
 
  private:

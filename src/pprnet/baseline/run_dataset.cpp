@@ -1,6 +1,7 @@
 #include "pprnet/baseline/run_dataset.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/core/stopwatch.h"
 #include "pprnet/core/progress.h"
 #include "pprnet/io/camera_io.h"
 #include "pprnet/io/json_io.h"
@@ -12,7 +13,6 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
-#include <chrono>
 #include <filesystem>
 #include <memory>
 
@@ -20,19 +20,6 @@ namespace pprnet::baseline {
 namespace {
 
 namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
-double s_since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
-std::string depth_file(const fs::path& dir, const std::string& name) {
-  for (const char* ext : {".PNG", ".png"}) {
-    const fs::path p = dir / "depth" / (name + ext);
-    if (fs::is_regular_file(p)) return p.string();
-  }
-  fail("scene {}: no depth image {}", name, (dir / "depth" / (name + ".PNG")).string());
-}
-
 }  // namespace
 
 PpfRunReport run_ppf_on_dataset(const PpfRunOptions& o) {
@@ -41,7 +28,6 @@ PpfRunReport run_ppf_on_dataset(const PpfRunOptions& o) {
   PPRNET_CHECK(!o.out_dir.empty(), "baseline: no output folder given");
   PPRNET_CHECK(o.wall_margin >= 0 && o.floor_margin >= 0 && o.height_above_floor > o.floor_margin,
                "baseline: margins must be >= 0 and height_above_floor > floor_margin");
-  const Camera cam = io::read_camera_params((dir / "camera_params.txt").string());
 
   // Classes and the tote from the manifest when there is one.
   std::vector<std::string> mesh_paths;
@@ -100,11 +86,11 @@ PpfRunReport run_ppf_on_dataset(const PpfRunOptions& o) {
   if (o.max_scenes >= 0 && static_cast<int64_t>(names.size()) > o.max_scenes)
     names.resize(static_cast<size_t>(o.max_scenes));
 
-  auto t0 = Clock::now();
+  Stopwatch sw;
   std::vector<std::unique_ptr<PpfDetector>> detectors;
   for (const auto& mp : mesh_paths)
     detectors.push_back(std::make_unique<PpfDetector>(io::load_mesh(mp), o.ppf));
-  rep.train_s = s_since(t0);
+  rep.train_s = sw.s();
 
   std::error_code ec;
   fs::create_directories(o.out_dir, ec);
@@ -113,23 +99,19 @@ PpfRunReport run_ppf_on_dataset(const PpfRunOptions& o) {
   Progress progress("baseline ppf", static_cast<int64_t>(names.size()), "scenes");
   progress.set_enabled(o.progress);
   for (const auto& name : names) {
-    const Image16 raw = io::read_png16(depth_file(dir, name));
-    PPRNET_CHECK(raw.width == cam.width && raw.height == cam.height,
-                 "scene {}: depth is {}x{} but the camera is {}x{}", name, raw.width, raw.height,
-                 cam.width, cam.height);
-    const DepthImage depth = io::decode_depth_image(raw, cam.clip_start, cam.clip_end);
-    const data::SceneCrop& crop = cropper.for_scene(name);
-    const cloud::PointCloud pc = cloud::depth_to_cloud(depth, cam, crop.options, crop.segmentation());
-    t0 = Clock::now();
-    std::vector<io::Detection> all;
+    const data::SceneInput in = cropper.load(name);
+    const cloud::PointCloud pc =
+        cloud::depth_to_cloud(in.depth, in.camera, in.crop.options, in.crop.segmentation());
+    sw.reset();
+    std::vector<ScoredPose> all;
     for (size_t c = 0; c < detectors.size(); ++c) {
-      auto d = detectors[c]->detect(pc, cam);
+      auto d = detectors[c]->detect(pc, in.camera);
       for (auto& x : d) {
         x.class_id = static_cast<int>(c);
         all.push_back(std::move(x));
       }
     }
-    rep.detect_s += s_since(t0);
+    rep.detect_s += sw.s();
     io::write_results((fs::path(o.out_dir) / (name + ".json")).string(), all);
     ++rep.scenes;
     rep.detections += static_cast<int64_t>(all.size());

@@ -2,6 +2,7 @@
 
 #include "pprnet/baseline/run_dataset.h"
 #include "pprnet/core/error.h"
+#include "pprnet/core/stopwatch.h"
 #include "pprnet/core/log.h"
 #include "pprnet/data/render_gt.h"
 #include "pprnet/infer/dataset_predict.h"
@@ -13,7 +14,6 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -94,7 +94,7 @@ std::vector<std::string> render_piles(const SileaneBenchmarkOptions& o, const st
   r.backdrop = data::Backdrop::kFloor;
   r.existing = data::ExistingOutput::kOverwrite;
   r.dataset_seed = o.first_seed;  // each scene has its own noise seed (render_seed)
-  const auto t0 = std::chrono::steady_clock::now();
+  const Stopwatch t0;
   int done = 0;
   for (int s = 0; s < o.seeds; ++s)
     for (size_t i = 0; i < files.size(); ++i) {
@@ -106,7 +106,7 @@ std::vector<std::string> render_piles(const SileaneBenchmarkOptions& o, const st
       ++done;
       if (o.progress) {
         const double el =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            t0.s();
         const int total = o.seeds * static_cast<int>(files.size());
         std::fprintf(stderr, "\rrender %d/%d scenes, %.1f scenes/s, ETA %.0f s   ", done, total,
                      done / el, (total - done) * el / done);
@@ -167,7 +167,7 @@ SileaneBenchmarkReport run_sileane_benchmark(const SileaneBenchmarkOptions& opt)
     PPRNET_CHECK(c.kind != cloud::CropKind::OracleSegmentation,
                  "benchmark sileane: the oracle-segmentation crop is an ablation, not a "
                  "benchmark figure (no user has the ground-truth mask)");
-  const auto t0 = std::chrono::steady_clock::now();
+  const Stopwatch t0;
   fs::create_directories(opt.out_dir);
   const std::string scenes_dir = (fs::path(opt.out_dir) / "scenes").string();
 
@@ -249,7 +249,7 @@ SileaneBenchmarkReport run_sileane_benchmark(const SileaneBenchmarkOptions& opt)
               r.scenes > 0 ? 1000.0 * r.detect_s / r.scenes : 0);
     }
   }
-  rep.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  rep.wall_s = t0.s();
 
   // report.json and table.md next to the results.
   const auto write = [&](const std::string& name, const std::string& text) {

@@ -14,7 +14,7 @@
 namespace pprnet::cloud {
 
 Sample make_sample(const PointCloud& cloud, const Image16& segmentation,
-                   const std::vector<io::GtInstance>& gt, const Camera& cam,
+                   const std::vector<GtInstance>& gt, const Camera& cam,
                    const SampleOptions& opts) {
   PPRNET_CHECK(!cloud.empty(), "the scene has no points (after background removal)");
   PPRNET_CHECK(cloud.pixel.size() == cloud.points.size(),
@@ -91,7 +91,7 @@ Sample make_sample(const PointCloud& cloud, const Image16& segmentation,
 }
 
 Sample make_sample_from_scene(const DepthImage& depth, const Image16& segmentation,
-                              const std::vector<io::GtInstance>& gt, const Camera& cam,
+                              const std::vector<GtInstance>& gt, const Camera& cam,
                               const SampleOptions& opts) {
   CropOptions crop;
   crop.mode = CropOptions::Mode::Segmentation;

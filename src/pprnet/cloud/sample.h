@@ -60,12 +60,12 @@ struct SampleOptions {
 /// (object-to-world poses). Pixels whose id is not in `gt` count as background.
 /// Throws pprnet::Error when the cloud is empty or sizes disagree.
 Sample make_sample(const PointCloud& cloud, const Image16& segmentation,
-                   const std::vector<io::GtInstance>& gt, const Camera& cam,
+                   const std::vector<GtInstance>& gt, const Camera& cam,
                    const SampleOptions& opts);
 
 /// Convenience: depth + segmentation + gt → sample, background removed by segmentation.
 Sample make_sample_from_scene(const DepthImage& depth, const Image16& segmentation,
-                              const std::vector<io::GtInstance>& gt, const Camera& cam,
+                              const std::vector<GtInstance>& gt, const Camera& cam,
                               const SampleOptions& opts);
 
 /// Binary cache file (".pprs"): magic, version, sizes, arrays. Atomic write;

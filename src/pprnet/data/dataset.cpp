@@ -481,7 +481,7 @@ Image16 SileaneDataset::read_segmentation(const std::string& scene) const {
   return img;
 }
 
-std::vector<io::GtInstance> SileaneDataset::read_ground_truth(const std::string& scene) const {
+std::vector<GtInstance> SileaneDataset::read_ground_truth(const std::string& scene) const {
   return io::read_ground_truth(gt_path(scene));
 }
 

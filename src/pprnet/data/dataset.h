@@ -89,7 +89,7 @@ struct SceneRecord {
   DepthImage depth;      ///< noisy depth, metres, 0 = no depth
   DepthImage depth_gt;   ///< ideal depth, metres, 0 = no depth
   Image16 segmentation;  ///< instance ids, 0 = background or bin
-  std::vector<io::GtInstance> gt;
+  std::vector<GtInstance> gt;
 };
 
 /// What to do when the output folder already holds a dataset (a dataset.json,
@@ -197,7 +197,7 @@ class SileaneDataset {
   DepthImage read_depth_gt(const std::string& scene) const;   ///< ideal, metres, 0 = none
   Image16 read_depth_raw(const std::string& scene) const;     ///< noisy, 16-bit as stored
   Image16 read_segmentation(const std::string& scene) const;  ///< instance ids, 0 = none
-  std::vector<io::GtInstance> read_ground_truth(const std::string& scene) const;
+  std::vector<GtInstance> read_ground_truth(const std::string& scene) const;
   /// Everything of a scene (depth, depth_gt when present, segmentation, gt).
   SceneRecord read_scene(const std::string& scene) const;
 

@@ -50,7 +50,7 @@ DatasetStats dataset_stats(const std::string& dir, const DatasetStatsOptions& op
   for (const auto& f : gt_files(dir)) {
     ++s.files;
     // read_ground_truth throws naming the file on a malformed one.
-    const std::vector<io::GtInstance> gt = io::read_ground_truth(f.string());
+    const std::vector<GtInstance> gt = io::read_ground_truth(f.string());
     const int n = static_cast<int>(gt.size());
     if (n < opt.min_instances || n > opt.max_instances) continue;
     ++s.scenes;

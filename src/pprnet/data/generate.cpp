@@ -1,6 +1,7 @@
 #include "pprnet/data/generate.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/core/stopwatch.h"
 #include "pprnet/core/log.h"
 #include "pprnet/core/progress.h"
 #include "pprnet/data/object_source.h"
@@ -8,7 +9,6 @@
 
 #include <algorithm>
 #include <atomic>
-#include <chrono>
 #include <cmath>
 #include <condition_variable>
 #include <cstdlib>
@@ -25,11 +25,6 @@ namespace pprnet::data {
 using nlohmann::json;
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
 
 uint64_t splitmix64(uint64_t x) {
   x += 0x9E3779B97F4A7C15ULL;
@@ -140,10 +135,10 @@ class AsyncSceneWriter {
         space_.notify_one();
       }
       try {
-        const auto t0 = Clock::now();
+        const Stopwatch t0;
         writer_.write_scene(rec);
         std::lock_guard<std::mutex> lock(mu_);
-        write_s_ += seconds_since(t0);
+        write_s_ += t0.s();
         ++written_;
       } catch (...) {
         std::lock_guard<std::mutex> lock(mu_);
@@ -512,27 +507,27 @@ SceneRecord render_scene(render::Renderer& renderer, const std::vector<int>& mes
                  mesh_handles.size() - 1);
     renderer.add_instance(mesh_handles[inst.class_id], inst.T_world_obj, inst.segmentation_id);
   }
-  const auto t0 = Clock::now();
+  const Stopwatch t0;
   render::RenderOptions ro;
   ro.compute_occlusion = true;
   ro.compute_normals = opt.noise;
   ro.num_threads = opt.render_threads;
   render::RenderResult rr = renderer.render(camera, ro);
-  if (render_s) *render_s += seconds_since(t0);
+  if (render_s) *render_s += t0.s();
 
   SceneRecord rec;
   rec.name = name;
-  const auto t1 = Clock::now();
+  const Stopwatch t1;
   if (opt.noise) {
     Image<uint8_t> lit;
     if (opt.sensor.model == render::SensorKind::kStructuredLight) {
       lit = renderer.lit_mask(camera, rr.depth, rr.normals, render::sensor_emitters(opt.sensor),
                               opt.sensor.shadow_epsilon_m, opt.render_threads);
-      if (shadow_s) *shadow_s += seconds_since(t1);
+      if (shadow_s) *shadow_s += t1.s();
     }
-    const auto t2 = Clock::now();
+    const Stopwatch t2;
     rec.depth = render::apply_sensor_model(rr.depth, rr.normals, camera, opt.sensor, lit);
-    if (noise_s) *noise_s += seconds_since(t2);
+    if (noise_s) *noise_s += t2.s();
   } else {
     // Still quantised to the file encoding when written; same as depth_gt.
     rec.depth = rr.depth;
@@ -541,7 +536,7 @@ SceneRecord render_scene(render::Renderer& renderer, const std::vector<int>& mes
   rec.segmentation = std::move(rr.segmentation);
   rec.gt.reserve(instances.size());
   for (size_t i = 0; i < instances.size(); ++i) {
-    io::GtInstance g;
+    GtInstance g;
     g.T_world_obj = instances[i].T_world_obj;
     g.segmentation_id = instances[i].segmentation_id;
     g.occlusion_rate = std::clamp(rr.instances[i].occlusion_rate, 0.0, 1.0);
@@ -556,7 +551,7 @@ SceneRecord render_scene(render::Renderer& renderer, const std::vector<int>& mes
 // ---------------------------------------------------------------------------
 
 GenerateReport generate_dataset(const GenerateOptions& options) {
-  const auto t_start = Clock::now();
+  const Stopwatch t_start;
   validate(options);
 
   std::vector<ResolvedObject> objects;
@@ -665,9 +660,9 @@ GenerateReport generate_dataset(const GenerateOptions& options) {
         bool full = false;
         int removed = 0;
         while (last_k < kc && !stop) {
-          const auto tp = Clock::now();
+          const Stopwatch tp;
           const bool dropped = simulator.drop_next();
-          physics += seconds_since(tp);
+          physics += tp.s();
           if (!dropped) {
             full = true;
             break;
@@ -742,7 +737,7 @@ GenerateReport generate_dataset(const GenerateOptions& options) {
         fmt::format("{} scenes were recorded before every body came to rest (max_steps_per_drop "
                     "reached)",
                     report.states_unsettled));
-  report.wall_s = seconds_since(t_start);
+  report.wall_s = t_start.s();
   progress.finish();
   return report;
 }

@@ -1,11 +1,11 @@
 #include "pprnet/data/generate_bench.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/core/stopwatch.h"
 #include "pprnet/data/generate.h"
 #include "pprnet/render/renderer.h"
 
 #include <algorithm>
-#include <chrono>
 #include <filesystem>
 #include <random>
 #include <thread>
@@ -15,10 +15,6 @@ namespace pprnet::data {
 namespace fs = std::filesystem;
 
 namespace {
-using Clock = std::chrono::steady_clock;
-double ms_since(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v.empty() ? 0 : v[v.size() / 2];
@@ -96,24 +92,24 @@ GenerateBenchResult bench_generate(const GenerateBenchOptions& opt) {
   no_occ.compute_occlusion = false;
   renderer.render(opt.camera, with_occ);  // warm-up
   for (int i = 0; i < opt.render_repeats; ++i) {
-    auto t0 = Clock::now();
+    Stopwatch t0;
     const render::RenderResult rr = renderer.render(opt.camera, with_occ);
-    full.push_back(ms_since(t0));
-    t0 = Clock::now();
+    full.push_back(t0.ms());
+    t0.reset();
     renderer.render(opt.camera, no_occ);
-    depth_only.push_back(ms_since(t0));
+    depth_only.push_back(t0.ms());
     render::SensorModelOptions so = g.sensor;
     so.seed = static_cast<uint64_t>(i);
-    t0 = Clock::now();
+    t0.reset();
     Image<uint8_t> lit;
     if (so.model == render::SensorKind::kStructuredLight) {
       lit = renderer.lit_mask(opt.camera, rr.depth, rr.normals, render::sensor_emitters(so),
                               so.shadow_epsilon_m);
     }
-    shadow.push_back(ms_since(t0));
-    t0 = Clock::now();
+    shadow.push_back(t0.ms());
+    t0.reset();
     render::apply_sensor_model(rr.depth, rr.normals, opt.camera, so, lit);
-    noise.push_back(ms_since(t0));
+    noise.push_back(t0.ms());
   }
   if (opt.bulk_scenes > 0) {
     GenerateOptions b = g;

@@ -46,7 +46,7 @@ RenderGtReport render_gt_scene(const RenderGtOptions& opt) {
   PPRNET_CHECK(!opt.out_dir.empty(), "render: no output folder given (--out)");
   PPRNET_CHECK(!opt.objects.empty(), "render: no object given (--part, --object or --mesh)");
   opt.camera.validate("render camera");
-  const std::vector<io::GtInstance> gt = io::read_ground_truth(opt.gt_file);
+  const std::vector<GtInstance> gt = io::read_ground_truth(opt.gt_file);
 
   std::vector<ResolvedObject> objects;
   std::set<std::string> names;

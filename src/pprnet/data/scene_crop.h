@@ -12,10 +12,15 @@
 //   none                 every valid pixel.
 //   oracle-segmentation  the ground-truth segmentation (ablations only).
 //
-// Usage:
-//   data::SceneCropper cropper(ds, spec);
-//   const data::SceneCrop& c = cropper.for_scene(name);   // valid until the next call
-//   predictor.predict_depth(depth, ds.camera(), opt, c.options, c.segmentation());
+// One loader for a scene as the pipeline takes it (SceneInput: camera, depth
+// in metres, crop), whatever it comes from:
+//   files (predict --depth --camera [--seg])   load_scene_input(depth, camera, spec, seg)
+//   bytes (a serve request)                    scene_input_from_memory(png, camera, spec, empty_bin_png)
+//   a dataset's scene (predict --dataset, baseline ppf, benchmarks)
+//     data::SceneCropper cropper(ds, spec);
+//     const data::SceneInput in = cropper.load(name);
+//   then predictor.predict_depth(in.depth, in.camera, opt, in.crop.options, in.crop.segmentation())
+// or cloud::depth_to_cloud(in.depth, in.camera, in.crop.options, in.crop.segmentation()).
 #pragma once
 
 #include "pprnet/cloud/point_cloud.h"
@@ -23,6 +28,7 @@
 
 #include <memory>
 #include <string>
+#include <string_view>
 
 namespace pprnet::data {
 
@@ -36,12 +42,42 @@ struct CropSpec {
 };
 
 /// One scene's crop: the options for cloud::depth_to_cloud / predict_depth
-/// and what they point to.
+/// and what they point to. Self-contained: a copy or a move keeps
+/// `options.reference` valid (the empty-bin reference is shared, not copied).
 struct SceneCrop {
   cloud::CropOptions options;
   Image16 seg;  ///< oracle-segmentation only
+  std::shared_ptr<const cloud::EmptyBin> reference;  ///< empty-bin only
   const Image16* segmentation() const { return seg.empty() ? nullptr : &seg; }
 };
+
+/// The crop `spec` names, made from what it needs: `reference` for
+/// empty-bin, `seg` for oracle-segmentation, spec.box_world for bin-box.
+/// Throws pprnet::Error naming what is missing (`missing_hint(kind)` says
+/// how the caller's user gives it, e.g. "--empty-bin PNG"), or a margin
+/// outside [0, 0.1) m.
+SceneCrop make_scene_crop(const CropSpec& spec, std::shared_ptr<const cloud::EmptyBin> reference,
+                          Image16 seg, const std::string& missing_hint = "");
+
+/// One scene as the pipeline takes it.
+struct SceneInput {
+  Camera camera;
+  DepthImage depth;  ///< metres along the optical axis, 0 = no depth
+  SceneCrop crop;
+};
+
+/// From files: camera_params.txt, the depth PNG (of the camera's size,
+/// checked from its header before decoding), spec.empty_bin_file for an
+/// empty-bin crop, `seg_png` for the oracle. A segmentation given with any
+/// other crop is an error (it is the ground truth).
+SceneInput load_scene_input(const std::string& depth_png, const std::string& camera_params,
+                            const CropSpec& spec, const std::string& seg_png = "");
+
+/// From memory (a request's bytes): the depth PNG's bytes and the camera;
+/// `empty_bin_png` (bytes) for an empty-bin crop. Errors name the images as
+/// "the depth PNG" and "the empty-bin PNG".
+SceneInput scene_input_from_memory(std::string_view depth_png, const Camera& camera,
+                                   const CropSpec& spec, std::string_view empty_bin_png = {});
 
 class SceneCropper {
  public:
@@ -51,15 +87,16 @@ class SceneCropper {
   SceneCropper(const SileaneDataset& ds, CropSpec spec);
   /// The crop of `scene` (reads its empty-bin capture or segmentation as
   /// needed; a reference image is built once per capture file).
-  const SceneCrop& for_scene(const std::string& scene);
+  SceneCrop for_scene(const std::string& scene);
+  /// The scene's camera, depth (noisy, or the ideal depth_gt) and crop.
+  SceneInput load(const std::string& scene, bool ideal_depth = false);
   const CropSpec& spec() const { return spec_; }
 
  private:
   const SileaneDataset& ds_;
   CropSpec spec_;
-  SceneCrop crop_;
   std::string reference_path_;  ///< capture the current reference came from
-  cloud::EmptyBin reference_;
+  std::shared_ptr<const cloud::EmptyBin> reference_;
 };
 
 /// Parses "x0,y0,z0,x1,y1,z1" (metres) into a box; throws naming the text
@@ -71,5 +108,8 @@ Eigen::AlignedBox3d parse_box(const std::string& text);
 /// unreadable, of another size than the camera, or holds no depth.
 cloud::EmptyBin read_empty_bin(const std::string& path, const Camera& camera,
                                int median_radius = 2);
+/// The same from the PNG's bytes; `where` names it in errors.
+cloud::EmptyBin empty_bin_from_png(std::string_view bytes, const std::string& where,
+                                   const Camera& camera, int median_radius = 2);
 
 }  // namespace pprnet::data

@@ -78,7 +78,7 @@ SensorFitResult fit_sensor_model(const SensorFitOptions& opt) {
   }
 
   // The scene, rendered once (ideal depth + normals).
-  const std::vector<io::GtInstance> gt = io::read_ground_truth(opt.gt_file);
+  const std::vector<GtInstance> gt = io::read_ground_truth(opt.gt_file);
   render::Renderer renderer;
   std::vector<int> handles;
   for (size_t i = 0; i < opt.objects.size(); ++i)

@@ -72,8 +72,8 @@ struct EvalOptions {
 /// evaluate(); evaluate_multiclass() uses them).
 struct SceneInput {
   std::string name;
-  std::vector<io::GtInstance> gt;
-  std::vector<io::Detection> results;
+  std::vector<GtInstance> gt;
+  std::vector<ScoredPose> results;
 };
 
 /// Classification counts at one threshold.

@@ -1,6 +1,7 @@
 #include "pprnet/infer/dataset_predict.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/core/stopwatch.h"
 #include "pprnet/core/log.h"
 #include "pprnet/core/progress.h"
 #include "pprnet/data/dataset.h"
@@ -9,7 +10,6 @@
 
 #include <fmt/format.h>
 
-#include <chrono>
 #include <filesystem>
 
 namespace pprnet::infer {
@@ -69,7 +69,7 @@ void check_results_destination(const std::string& out, const std::string& datase
 }
 
 DatasetPredictReport predict_dataset(const Predictor& predictor, const DatasetPredictOptions& o) {
-  const auto t0 = std::chrono::steady_clock::now();
+  const Stopwatch t0;
   PPRNET_CHECK(!o.out_dir.empty(), "predict_dataset: no output folder given");
   const data::SileaneDataset ds(o.dataset_dir);
   std::vector<std::string> names = ds.scene_names();
@@ -84,18 +84,19 @@ DatasetPredictReport predict_dataset(const Predictor& predictor, const DatasetPr
   Progress progress("predict", static_cast<int64_t>(names.size()), "scenes");
   progress.set_enabled(o.progress);
   for (const auto& name : names) {
-    const DepthImage depth = o.use_ideal_depth ? ds.read_depth_gt(name) : ds.read_depth(name);
+    data::SceneInput in;
     PredictResult r;
     try {
-      const data::SceneCrop& crop = cropper.for_scene(name);
-      r = predictor.predict_depth(depth, ds.camera(), o.predict, crop.options, crop.segmentation());
+      in = cropper.load(name, o.use_ideal_depth);
+      r = predictor.predict_depth(in.depth, in.camera, o.predict, in.crop.options,
+                                  in.crop.segmentation());
     } catch (const Error& e) {
       fail("scene {}: {}", name, e.what());
     }
     io::write_results((fs::path(o.out_dir) / (name + ".json")).string(), to_result_entries(r));
     if (o.overlays)
       io::write_png_rgb((fs::path(o.out_dir) / (name + ".png")).string(),
-                        draw_overlay(r, predictor.classes(), &depth));
+                        draw_overlay(r, predictor.classes(), &in.depth));
     ++rep.scenes;
     rep.detections += static_cast<int64_t>(r.detections.size());
     if (r.cloud_points == 0) ++rep.empty_clouds;
@@ -119,7 +120,7 @@ DatasetPredictReport predict_dataset(const Predictor& predictor, const DatasetPr
     m.preprocess_ms *= k, m.network_ms *= k, m.cluster_ms *= k, m.averaging_ms *= k;
     m.refine_ms *= k, m.pick_ms *= k, m.end_to_end_ms *= k;
   }
-  rep.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  rep.wall_s = t0.s();
   return rep;
 }
 

@@ -260,11 +260,11 @@ PredictResult detect_instances(const cluster::PointPredictions& p,
   return res;
 }
 
-std::vector<io::Detection> to_result_entries(const PredictResult& r) {
-  std::vector<io::Detection> out;
+std::vector<ScoredPose> to_result_entries(const PredictResult& r) {
+  std::vector<ScoredPose> out;
   out.reserve(r.detections.size());
   for (const auto& d : r.detections) {
-    io::Detection e;
+    ScoredPose e;
     e.T_world_obj = d.T_world_obj;
     e.score = d.score;
     e.class_id = d.class_id;

@@ -213,7 +213,7 @@ PredictResult detect_instances(const cluster::PointPredictions& pred,
 /// (object → camera), pick_rank, pick_score, pick_feasible, pick_reason,
 /// refined, icp_fitness, icp_rmse. io::write_results writes them; `pprnet
 /// eval` reads them.
-std::vector<io::Detection> to_result_entries(const PredictResult& r);
+std::vector<ScoredPose> to_result_entries(const PredictResult& r);
 
 /// {"detections": to_result_entries as JSON, "timings_ms": {...},
 ///  "num_points": N, "cloud_points": M, "dropped_non_finite": K}

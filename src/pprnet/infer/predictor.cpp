@@ -1,6 +1,7 @@
 #include "pprnet/infer/predictor.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/core/stopwatch.h"
 #include "pprnet/core/log.h"
 #include "pprnet/io/mesh_io.h"
 #include "pprnet/io/poseutils_io.h"
@@ -10,7 +11,6 @@
 #include <torch/torch.h>
 #include <nlohmann/json.hpp>
 
-#include <chrono>
 #include <filesystem>
 #include <mutex>
 
@@ -18,10 +18,6 @@ namespace pprnet::infer {
 namespace {
 
 namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
-double ms_since(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
 
 }  // namespace
 
@@ -154,13 +150,13 @@ PredictResult Predictor::predict_depth(const DepthImage& depth, const Camera& ca
                                        const PredictOptions& options,
                                        const cloud::CropOptions& crop,
                                        const Image16* segmentation) const {
-  const auto t0 = Clock::now();
+  const Stopwatch t0;
   PPRNET_CHECK(depth.channels == 1, "depth image has {} channels (expected 1)", depth.channels);
   PPRNET_CHECK(depth.width == camera.width && depth.height == camera.height,
                "depth image is {}x{} but the camera is {}x{}", depth.width, depth.height,
                camera.width, camera.height);
   cloud::PointCloud pc = cloud::depth_to_cloud(depth, camera, crop, segmentation);
-  const double ms = ms_since(t0);
+  const double ms = t0.ms();
   PredictResult r = predict_cloud(std::move(pc), camera, options);
   r.timings.preprocess_ms += ms;
   r.timings.end_to_end_ms += ms;
@@ -169,9 +165,9 @@ PredictResult Predictor::predict_depth(const DepthImage& depth, const Camera& ca
 
 PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camera,
                                        const PredictOptions& options) const {
-  const auto t_all = Clock::now();
+  const Stopwatch t_all;
   options.validate();
-  auto t0 = Clock::now();
+  Stopwatch t0;
   const size_t dropped = cloud::remove_non_finite(pc);
   if (dropped > 0) log::warn("dropped {} points of the input cloud that are non-finite (NaN/Inf) or farther "
               "than {:g} m",
@@ -186,14 +182,14 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
     for (size_t k = 0; k < idx.size(); ++k)
       for (int a = 0; a < 3; ++a) xyz[3 * k + a] = pc.points[idx[k]][a];
   }
-  const double pre_ms = ms_since(t0);
+  const double pre_ms = t0.ms();
 
   NetworkPredictions np;
   double net_ms = 0;
   if (!xyz.empty()) {
-    t0 = Clock::now();
+    t0.reset();
     np = run_network(xyz);
-    net_ms = ms_since(t0);
+    net_ms = t0.ms();
   }
   // ICP fits to the whole (cropped) cloud, not only the network's N points.
   std::vector<float> full;
@@ -209,7 +205,7 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
   r.dropped_non_finite = static_cast<int64_t>(dropped);
   r.timings.preprocess_ms = pre_ms;
   r.timings.network_ms = net_ms;
-  r.timings.end_to_end_ms = ms_since(t_all);
+  r.timings.end_to_end_ms = t_all.ms();
   return r;
 }
 

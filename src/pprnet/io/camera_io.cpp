@@ -5,6 +5,7 @@
 #include "pprnet/io/png_io.h"
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include <cerrno>
 #include <cmath>
@@ -16,50 +17,6 @@
 #include <vector>
 
 namespace pprnet {
-
-void Camera::validate(const std::string& where) const {
-  PPRNET_CHECK(width > 0 && height > 0, "{}: image size {}x{} must be positive", where, width,
-               height);
-  PPRNET_CHECK(width <= kMaxImageSide && height <= kMaxImageSide &&
-                   static_cast<int64_t>(width) * height <= kMaxImagePixels,
-               "{}: image size {}x{} exceeds the limit ({} pixels a side, {} in all)", where, width,
-               height, kMaxImageSide, kMaxImagePixels);
-  PPRNET_CHECK(std::isfinite(fu) && std::isfinite(fv) && fu > 0 && fv > 0,
-               "{}: focal lengths fu={} fv={} must be positive", where, fu, fv);
-  PPRNET_CHECK(fu >= kMinFocal && fu <= kMaxFocal && fv >= kMinFocal && fv <= kMaxFocal,
-               "{}: focal lengths fu={} fv={} outside [{:g}, {:g}] pixels", where, fu, fv,
-               kMinFocal, kMaxFocal);
-  PPRNET_CHECK(std::isfinite(cu) && std::isfinite(cv), "{}: principal point cu={} cv={} not finite",
-               where, cu, cv);
-  PPRNET_CHECK(std::abs(cu) <= kMaxPrincipalPoint && std::abs(cv) <= kMaxPrincipalPoint,
-               "{}: principal point cu={} cv={} beyond ±{:g} pixels", where, cu, cv,
-               kMaxPrincipalPoint);
-  PPRNET_CHECK(std::isfinite(clip_start) && std::isfinite(clip_end) && clip_start > 0 &&
-                   clip_start < clip_end,
-               "{}: clip range [{}, {}] must satisfy 0 < clip_start < clip_end", where, clip_start,
-               clip_end);
-  PPRNET_CHECK(clip_end <= kMaxCameraDistance, "{}: clip_end {} beyond {:g} m", where, clip_end,
-               kMaxCameraDistance);
-  PPRNET_CHECK(T_world_cam.t.allFinite(), "{}: camera location not finite", where);
-  PPRNET_CHECK(T_world_cam.t.cwiseAbs().maxCoeff() <= kMaxCameraDistance,
-               "{}: camera location ({}, {}, {}) beyond {:g} m", where, T_world_cam.t.x(),
-               T_world_cam.t.y(), T_world_cam.t.z(), kMaxCameraDistance);
-  PPRNET_CHECK(is_rotation(T_world_cam.R, 1e-6), "{}: camera rotation is not a rotation", where);
-}
-
-Camera default_camera() {
-  Camera c;
-  c.width = 506;
-  c.height = 474;
-  c.fu = c.fv = 850.0;
-  c.cu = (c.width - 1) / 2.0;
-  c.cv = (c.height - 1) / 2.0;
-  c.clip_start = 0.8;
-  c.clip_end = 1.6;
-  c.T_world_cam.R = Quat(0, 1, 0, 0).toRotationMatrix();
-  c.T_world_cam.t = Vec3(0, 0, 1.4);
-  return c;
-}
 
 namespace io {
 namespace {
@@ -85,6 +42,33 @@ double parse_number(const std::string& tok, const std::string& where, const std:
                where, key, shown(tok));
   PPRNET_CHECK(std::isfinite(v), "{}: key \"{}\": value {} is not finite", where, key, shown(tok));
   return v;
+}
+
+/// The camera from its fields, given by `get(key, n)` (n numbers) and
+/// `get_int(key)` (a positive integer), both throwing a named error; the
+/// rotation quaternion (w x y z) must have norm 1 ± 1e-3 and is normalised.
+template <typename Get, typename GetInt>
+Camera build_camera(const Get& get, const GetInt& get_int, const std::string& where) {
+  Camera c;
+  c.width = get_int("width");
+  c.height = get_int("height");
+  c.fu = get("fu", 1)[0];
+  c.fv = get("fv", 1)[0];
+  c.cu = get("cu", 1)[0];
+  c.cv = get("cv", 1)[0];
+  c.clip_start = get("clip_start", 1)[0];
+  c.clip_end = get("clip_end", 1)[0];
+  const auto loc = get("location", 3);
+  const auto rot = get("rotation", 4);
+  c.T_world_cam.t = Vec3(loc[0], loc[1], loc[2]);
+  Quat q(rot[0], rot[1], rot[2], rot[3]);
+  const double n = q.norm();
+  PPRNET_CHECK(std::abs(n - 1.0) < 1e-3, "{}: key \"rotation\": quaternion norm {} is not 1", where,
+               n);
+  q.normalize();
+  c.T_world_cam.R = q.toRotationMatrix();
+  c.validate(where);
+  return c;
 }
 
 }  // namespace
@@ -128,26 +112,7 @@ Camera parse_camera_params(const std::string& text, const std::string& where) {
                  where, key, v);
     return static_cast<int>(v);
   };
-  Camera c;
-  c.width = get_int("width");
-  c.height = get_int("height");
-  c.fu = get("fu", 1)[0];
-  c.fv = get("fv", 1)[0];
-  c.cu = get("cu", 1)[0];
-  c.cv = get("cv", 1)[0];
-  c.clip_start = get("clip_start", 1)[0];
-  c.clip_end = get("clip_end", 1)[0];
-  const auto loc = get("location", 3);
-  const auto rot = get("rotation", 4);
-  c.T_world_cam.t = Vec3(loc[0], loc[1], loc[2]);
-  Quat q(rot[0], rot[1], rot[2], rot[3]);
-  const double n = q.norm();
-  PPRNET_CHECK(std::abs(n - 1.0) < 1e-3, "{}: key \"rotation\": quaternion norm {} is not 1", where,
-               n);
-  q.normalize();
-  c.T_world_cam.R = q.toRotationMatrix();
-  c.validate(where);
-  return c;
+  return build_camera(get, get_int, where);
 }
 
 Camera read_camera_params(const std::string& path) {
@@ -178,6 +143,50 @@ std::string camera_params_to_string(const Camera& c) {
 void write_camera_params(const std::string& path, const Camera& cam) {
   cam.validate(path);
   write_file_atomic(path, camera_params_to_string(cam));
+}
+
+Camera camera_from_json(const nlohmann::json& j, const std::string& where) {
+  PPRNET_CHECK(j.is_object(), "{}: the camera must be a JSON object", where);
+  auto get = [&](const std::string& key, size_t n) {
+    PPRNET_CHECK(j.contains(key), "{}: missing field \"{}\"", where, key);
+    const nlohmann::json& v = j[key];
+    std::vector<double> out;
+    if (n == 1 && v.is_number()) {
+      out.push_back(v.get<double>());
+    } else {
+      PPRNET_CHECK(v.is_array() && v.size() == n, "{}: \"{}\" must be {} {}", where, key,
+                   n == 1 ? "a" : std::to_string(n), n == 1 ? "number" : "numbers");
+      for (const auto& x : v) {
+        PPRNET_CHECK(x.is_number(), "{}: \"{}\" must be {} numbers", where, key, n);
+        out.push_back(x.get<double>());
+      }
+    }
+    for (const double x : out)
+      PPRNET_CHECK(std::isfinite(x), "{}: \"{}\" is not finite", where, key);
+    return out;
+  };
+  auto get_int = [&](const std::string& key) {
+    PPRNET_CHECK(j.contains(key), "{}: missing field \"{}\"", where, key);
+    const nlohmann::json& v = j[key];
+    PPRNET_CHECK(v.is_number_integer() && v.get<int64_t>() >= 1 && v.get<int64_t>() < 1000000,
+                 "{}: \"{}\" must be a positive integer below 1000000", where, key);
+    return static_cast<int>(v.get<int64_t>());
+  };
+  return build_camera(get, get_int, where);
+}
+
+nlohmann::json camera_to_json(const Camera& c) {
+  const Quat q(c.T_world_cam.R);
+  return {{"width", c.width},
+          {"height", c.height},
+          {"fu", c.fu},
+          {"fv", c.fv},
+          {"cu", c.cu},
+          {"cv", c.cv},
+          {"clip_start", c.clip_start},
+          {"clip_end", c.clip_end},
+          {"location", {c.T_world_cam.t.x(), c.T_world_cam.t.y(), c.T_world_cam.t.z()}},
+          {"rotation", {q.w(), q.x(), q.y(), q.z()}}};
 }
 
 }  // namespace io

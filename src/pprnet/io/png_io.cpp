@@ -64,7 +64,14 @@ struct Decoded {
   char format_msg[160] = {0};
 };
 
-bool decode(const std::vector<uint8_t>& buf, Want want, std::vector<uint16_t>* out16,
+struct ByteSpan {
+  const uint8_t* ptr;
+  size_t n;
+  const uint8_t* data() const { return ptr; }
+  size_t size() const { return n; }
+};
+
+bool decode(ByteSpan buf, Want want, std::vector<uint16_t>* out16,
             std::vector<uint8_t>* out8, Decoded* d, PngErrorState* st) {
   if (buf.size() < 8 || png_sig_cmp(buf.data(), 0, 8) != 0) {
     std::snprintf(st->message, sizeof(st->message), "not a PNG file (bad signature)");
@@ -245,22 +252,29 @@ void check_size(const std::string& path, int w, int h, int c, size_t n, int want
 
 }  // namespace
 
-Image16 read_png16(const std::string& path, int expected_width, int expected_height) {
-  const std::vector<uint8_t> buf = read_whole_file(path);
+Image16 decode_png16(std::string_view bytes, const std::string& where, int expected_width,
+                     int expected_height) {
   Image16 img;
   std::vector<uint8_t> scratch;
   Decoded d;
   d.expect_width = expected_width;
   d.expect_height = expected_height;
   PngErrorState st;
+  const ByteSpan buf{reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size()};
   if (!decode(buf, Want::kGray16, &img.data, &scratch, &d, &st)) {
-    fail("{}: cannot read PNG: {}", path, st.message);
+    fail("{}: cannot read PNG: {}", where, st.message);
   }
-  PPRNET_CHECK(d.format_ok, "{}: {}", path, d.format_msg);
+  PPRNET_CHECK(d.format_ok, "{}: {}", where, d.format_msg);
   img.width = d.width;
   img.height = d.height;
   img.channels = 1;
   return img;
+}
+
+Image16 read_png16(const std::string& path, int expected_width, int expected_height) {
+  const std::vector<uint8_t> buf = read_whole_file(path);
+  return decode_png16(std::string_view(reinterpret_cast<const char*>(buf.data()), buf.size()), path,
+                      expected_width, expected_height);
 }
 
 ImageRGB8 read_png_rgb(const std::string& path) {
@@ -268,7 +282,7 @@ ImageRGB8 read_png_rgb(const std::string& path) {
   ImageRGB8 img;
   Decoded d;
   PngErrorState st;
-  if (!decode(buf, Want::kRgb8, nullptr, &img.data, &d, &st)) {
+  if (!decode({buf.data(), buf.size()}, Want::kRgb8, nullptr, &img.data, &d, &st)) {
     fail("{}: cannot read PNG: {}", path, st.message);
   }
   img.width = d.width;
@@ -282,7 +296,7 @@ ImageRGB8 read_png_rgba(const std::string& path) {
   ImageRGB8 img;
   Decoded d;
   PngErrorState st;
-  if (!decode(buf, Want::kRgba8, nullptr, &img.data, &d, &st)) {
+  if (!decode({buf.data(), buf.size()}, Want::kRgba8, nullptr, &img.data, &d, &st)) {
     fail("{}: cannot read PNG: {}", path, st.message);
   }
   img.width = d.width;

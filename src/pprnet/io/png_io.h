@@ -1,7 +1,5 @@
-// pprnet/io/png_io.h — images, PNG files (libpng) and Siléane's depth encoding.
-//
-// Images are row-major, interleaved: pixel (x = column, y = row), channel c
-// is data[(y * width + x) * channels + c]; row 0 is the top of the picture.
+// pprnet/io/png_io.h — PNG files and buffers (libpng) and Siléane's depth
+// encoding. The Image type is geometry's (geometry/image.h).
 //
 // PNG files: 16-bit grayscale (depth, segmentation) and 8-bit RGB (pictures).
 // read_png16 also accepts 8-bit grayscale (values widened, v * 257) so that
@@ -15,45 +13,17 @@
 // metres (DepthImage) use 0 for "no depth".
 #pragma once
 
+#include "pprnet/geometry/image.h"
+
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace pprnet {
 
-template <typename T>
-struct Image {
-  int width = 0;
-  int height = 0;
-  int channels = 1;
-  std::vector<T> data;  ///< [height][width][channels], row-major
-
-  Image() = default;
-  Image(int w, int h, int c = 1, T fill = T{})
-      : width(w), height(h), channels(c), data(static_cast<size_t>(w) * h * c, fill) {}
-
-  bool empty() const { return data.empty(); }
-  size_t num_pixels() const { return static_cast<size_t>(width) * height; }
-  T& operator()(int x, int y, int c = 0) {
-    return data[(static_cast<size_t>(y) * width + x) * channels + c];
-  }
-  const T& operator()(int x, int y, int c = 0) const {
-    return data[(static_cast<size_t>(y) * width + x) * channels + c];
-  }
-};
-
-using Image16 = Image<uint16_t>;   ///< 1 channel: encoded depth or segmentation ids
-using ImageRGB8 = Image<uint8_t>;  ///< 3 channels: R, G, B
-using DepthImage = Image<float>;   ///< 1 channel: depth z in metres, 0 = no depth
-
 /// The 16-bit value meaning "no depth".
 constexpr uint16_t kNoDepth16 = 65535;
-
-/// Limits on images read from files and on camera sizes, checked before any
-/// pixel memory is allocated: at most kMaxImageSide pixels a side and
-/// kMaxImagePixels in all (64 Mpx: 8192 × 8192, far above depth sensors).
-constexpr int kMaxImageSide = 32768;
-constexpr int64_t kMaxImagePixels = int64_t(1) << 26;
 
 namespace io {
 
@@ -63,6 +33,10 @@ namespace io {
 /// beyond kMaxImageSide / kMaxImagePixels, or that the file's compressed data
 /// could not hold (deflate expands at most ~1032:1), are errors too.
 Image16 read_png16(const std::string& path, int expected_width = 0, int expected_height = 0);
+/// The same from the bytes of a PNG in memory (a request body, a fuzz
+/// input); `where` names the image in errors.
+Image16 decode_png16(std::string_view bytes, const std::string& where, int expected_width = 0,
+                     int expected_height = 0);
 /// Writes a 1-channel 16-bit grayscale PNG (atomic). Throws if channels != 1.
 void write_png16(const std::string& path, const Image16& img);
 /// Writes a 3-channel 8-bit RGB PNG (atomic). Throws if channels != 3.

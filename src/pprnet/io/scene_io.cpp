@@ -86,15 +86,15 @@ std::vector<GtInstance> ground_truth_from_json(const json& j, const std::string&
   return out;
 }
 
-std::vector<Detection> results_from_json(const json& j, const std::string& where) {
+std::vector<ScoredPose> results_from_json(const json& j, const std::string& where) {
   check_list(j, where);
-  std::vector<Detection> out;
+  std::vector<ScoredPose> out;
   out.reserve(j.size());
   for (size_t k = 0; k < j.size(); ++k) {
     const json& e = j[k];
     const std::string w = entry_where(where, k);
     PPRNET_CHECK(e.is_object(), "{}: expected a JSON object, got a {}", w, e.type_name());
-    Detection d;
+    ScoredPose d;
     d.T_world_obj = read_pose(e, w);
     d.score = get_number(field(e, "score", w), w + ": field \"score\"");
     if (e.contains("class")) d.class_id = read_int(e["class"], w + ": field \"class\"");
@@ -111,7 +111,7 @@ std::vector<GtInstance> read_ground_truth(const std::string& path) {
   return ground_truth_from_json(read_json_file(path), path);
 }
 
-std::vector<Detection> read_results(const std::string& path) {
+std::vector<ScoredPose> read_results(const std::string& path) {
   return results_from_json(read_json_file(path), path);
 }
 
@@ -128,7 +128,7 @@ json ground_truth_to_json(const std::vector<GtInstance>& gt) {
   return j;
 }
 
-json results_to_json(const std::vector<Detection>& dets) {
+json results_to_json(const std::vector<ScoredPose>& dets) {
   json j = json::array();
   for (const auto& d : dets) {
     json e = pose_json(d.T_world_obj);
@@ -144,7 +144,7 @@ void write_ground_truth(const std::string& path, const std::vector<GtInstance>& 
   write_json_file(path, ground_truth_to_json(gt), -1);
 }
 
-void write_results(const std::string& path, const std::vector<Detection>& dets) {
+void write_results(const std::string& path, const std::vector<ScoredPose>& dets) {
   write_json_file(path, results_to_json(dets), -1);
 }
 

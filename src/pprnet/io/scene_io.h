@@ -1,5 +1,6 @@
 // pprnet/io/scene_io.h — per-scene ground-truth and result files (Siléane
-// format, SPEC §4–5), poses object-to-world in metres.
+// format, SPEC §4–5), poses object-to-world in metres; the types are
+// geometry's (geometry/scene.h).
 //
 // Ground truth: JSON list of {"R": 3x3, "t": [x,y,z], "segmentation_id": int,
 //   "occlusion_rate": float[, "class": int]}.
@@ -7,7 +8,7 @@
 //   "visibility", ...]}; unknown fields are kept in `extra` and written back.
 #pragma once
 
-#include "pprnet/geometry/types.h"
+#include "pprnet/geometry/scene.h"
 
 #include <nlohmann/json.hpp>
 
@@ -15,21 +16,6 @@
 #include <vector>
 
 namespace pprnet::io {
-
-struct GtInstance {
-  Pose T_world_obj;
-  int segmentation_id = 0;    ///< value of its pixels in segmentation/*.PNG
-  double occlusion_rate = 0;  ///< 1 − visible / unoccluded silhouette pixels, in [0,1]
-  int class_id = -1;          ///< -1: not given (single-class dataset)
-  nlohmann::json extra = nlohmann::json::object();  ///< other fields, kept verbatim
-};
-
-struct Detection {
-  Pose T_world_obj;
-  double score = 0;
-  int class_id = -1;                                ///< -1: not given
-  nlohmann::json extra = nlohmann::json::object();  ///< other fields, kept verbatim
-};
 
 /// Readers throw pprnet::Error naming the file, the entry index and the field
 /// (missing field, non-finite value, non-orthonormal R beyond 1e-3, ...).
@@ -39,13 +25,13 @@ struct Detection {
 /// Writers emit doubles with round-trip precision; `extra` fields are merged
 /// back (a key of `extra` never overrides R/t/score/class/...).
 std::vector<GtInstance> read_ground_truth(const std::string& path);
-std::vector<Detection> read_results(const std::string& path);
+std::vector<ScoredPose> read_results(const std::string& path);
 std::vector<GtInstance> ground_truth_from_json(const nlohmann::json& j, const std::string& where);
-std::vector<Detection> results_from_json(const nlohmann::json& j, const std::string& where);
+std::vector<ScoredPose> results_from_json(const nlohmann::json& j, const std::string& where);
 nlohmann::json ground_truth_to_json(const std::vector<GtInstance>& gt);
-nlohmann::json results_to_json(const std::vector<Detection>& dets);
+nlohmann::json results_to_json(const std::vector<ScoredPose>& dets);
 /// Atomic writes.
 void write_ground_truth(const std::string& path, const std::vector<GtInstance>& gt);
-void write_results(const std::string& path, const std::vector<Detection>& dets);
+void write_results(const std::string& path, const std::vector<ScoredPose>& dets);
 
 }  // namespace pprnet::io

@@ -1,6 +1,7 @@
 #include "pprnet/model/benchmark.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/core/stopwatch.h"
 #include "pprnet/model/loss.h"
 #include "pprnet/model/pprnet_net.h"
 
@@ -9,7 +10,6 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
-#include <chrono>
 #include <functional>
 
 namespace pprnet::model {
@@ -25,10 +25,9 @@ double median_ms(int warmup, int iters, const std::function<void()>& f) {
   for (int i = 0; i < warmup; ++i) f();
   std::vector<double> t;
   for (int i = 0; i < std::max(1, iters); ++i) {
-    const auto a = std::chrono::steady_clock::now();
+    const Stopwatch sw;
     f();
-    const auto b = std::chrono::steady_clock::now();
-    t.push_back(std::chrono::duration<double, std::milli>(b - a).count());
+    t.push_back(sw.ms());
   }
   std::sort(t.begin(), t.end());
   return t[t.size() / 2];

@@ -87,7 +87,7 @@ Rgb instance_colour(int k) {
 }
 
 ImageRGB8 draw_scene_view(const DepthImage& depth, const Image16& seg,
-                          const std::vector<io::GtInstance>& gt, const SceneViewOptions& o) {
+                          const std::vector<GtInstance>& gt, const SceneViewOptions& o) {
   PPRNET_CHECK(depth.width > 0 && depth.height > 0 && depth.channels == 1,
                "draw_scene_view: depth image {}x{}x{} is empty or not one channel", depth.width,
                depth.height, depth.channels);

@@ -34,7 +34,7 @@ struct SceneViewOptions {
 /// id missing from gt is outlined in white and labelled "id ?").
 /// Throws pprnet::Error when sizes disagree or options are out of range.
 ImageRGB8 draw_scene_view(const DepthImage& depth, const Image16& segmentation,
-                          const std::vector<io::GtInstance>& gt, const SceneViewOptions& opts = {});
+                          const std::vector<GtInstance>& gt, const SceneViewOptions& opts = {});
 
 /// The colour map: t = 0 → near (dark red), 0.5 → green-yellow, 1 → far (dark blue);
 /// a turbo-like rainbow, t clamped to [0, 1].

@@ -2,6 +2,7 @@
 
 #include "pprnet/core/error.h"
 #include "pprnet/core/log.h"
+#include "pprnet/data/scene_crop.h"
 #include "pprnet/io/camera_io.h"
 #include "pprnet/io/png_io.h"
 
@@ -29,14 +30,10 @@
 #include <cmath>
 #include <cctype>
 #include <cstring>
-#include <filesystem>
-#include <fstream>
-#include <sstream>
 
 namespace pprnet::serve {
 namespace {
 
-namespace fs = std::filesystem;
 using nlohmann::json;
 
 Reply error_reply(int status, const std::string& message) {
@@ -79,58 +76,6 @@ void check_camera_size(const Camera& cam, const RequestLimits& limits) {
       limits.max_image_pixels)
     throw TooLarge(fmt::format("the camera is {}x{} pixels, over the limit of {} pixels",
                                cam.width, cam.height, limits.max_image_pixels));
-}
-
-/// Decodes PNG bytes through a private temporary file (io::read_png16 reads files).
-Image16 decode_png16(const std::string& bytes) {
-  static std::atomic<uint64_t> counter{0};
-  PPRNET_CHECK(!bytes.empty(), "the depth PNG is empty");
-  const fs::path tmp = fs::temp_directory_path() /
-                       fmt::format("pprnet-serve-{}-{}.png", ::getpid(), counter.fetch_add(1));
-  {
-    std::ofstream f(tmp, std::ios::binary);
-    PPRNET_CHECK(static_cast<bool>(f), "cannot write a temporary file {}", tmp.string());
-    f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  }
-  try {
-    Image16 img = io::read_png16(tmp.string());
-    fs::remove(tmp);
-    return img;
-  } catch (const Error& e) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    std::string what = e.what();
-    // The temporary name means nothing to the client.
-    if (auto p = what.find(tmp.string()); p != std::string::npos)
-      what.replace(p, tmp.string().size(), "the depth PNG");
-    throw Error(what);
-  }
-}
-
-/// A camera JSON object as camera_params.txt text (the file parser checks it).
-std::string camera_text_from_json(const json& c) {
-  PPRNET_CHECK(c.is_object(), "\"camera\" must be an object");
-  std::ostringstream s;
-  for (const char* k : {"width", "height", "fu", "fv", "cu", "cv", "clip_start", "clip_end"}) {
-    PPRNET_CHECK(c.contains(k), "\"camera\" lacks the field \"{}\"", k);
-    PPRNET_CHECK(c[k].is_number(), "\"camera\".{} must be a number", k);
-    if (std::string(k) == "width" || std::string(k) == "height")
-      PPRNET_CHECK(c[k].is_number_integer() && c[k].get<int64_t>() >= 1 &&
-                       c[k].get<int64_t>() <= (int64_t{1} << 20),
-                   "\"camera\".{} must be an integer in 1..{}", k, int64_t{1} << 20);
-    s << k << '\t' << fmt::format("{}", c[k].get<double>()) << '\n';
-  }
-  for (const auto& [k, n] : {std::pair<const char*, size_t>{"location", 3}, {"rotation", 4}}) {
-    if (!c.contains(k)) continue;  // the parser names a missing key
-    PPRNET_CHECK(c[k].is_array() && c[k].size() == n, "\"camera\".{} must be {} numbers", k, n);
-    s << k;
-    for (const auto& v : c[k]) {
-      PPRNET_CHECK(v.is_number(), "\"camera\".{} must be {} numbers", k, n);
-      s << '\t' << fmt::format("{}", v.get<double>());
-    }
-    s << '\n';
-  }
-  return s.str();
 }
 
 infer::PredictOptions apply_options(infer::PredictOptions o, const json& j) {
@@ -185,44 +130,30 @@ RequestCrop resolve_crop(const CropDefaults& d, const std::string& crop_name,
   return r;
 }
 
-Reply run_depth(const infer::Predictor& p, const infer::PredictOptions& o, const Image16& png,
-                const Camera& cam, const RequestCrop& rc, const CropDefaults& d,
-                const RequestLimits& limits) {
-  PPRNET_CHECK(png.width == cam.width && png.height == cam.height,
-               "the depth PNG is {}x{} but the camera is {}x{}", png.width, png.height, cam.width,
-               cam.height);
-  const DepthImage depth = io::decode_depth_image(png, cam.clip_start, cam.clip_end);
-  cloud::CropOptions crop;
-  cloud::EmptyBin reference;
+Reply run_depth(const infer::Predictor& p, const infer::PredictOptions& o,
+                const std::string& png, const Camera& cam, const RequestCrop& rc,
+                const CropDefaults& d, const RequestLimits& limits) {
   if (rc.kind == cloud::CropKind::EmptyBin) {
-    Image16 eb;
-    try {
-      const auto [w, h] = png_header_size(rc.empty_bin_png, "the empty-bin PNG");
-      if (static_cast<int64_t>(w) * static_cast<int64_t>(h) > limits.max_image_pixels)
-        throw TooLarge(fmt::format("the empty-bin PNG declares {}x{} pixels, over the limit of {}",
-                                   w, h, limits.max_image_pixels));
-      PPRNET_CHECK(static_cast<int64_t>(w) == cam.width && static_cast<int64_t>(h) == cam.height,
-                   "the empty-bin PNG is {}x{} but the camera is {}x{}: it must be a capture of "
-                   "the same camera",
-                   w, h, cam.width, cam.height);
-      eb = decode_png16(rc.empty_bin_png);
-    } catch (const TooLarge&) {
-      throw;
-    } catch (const Error& e) {
-      fail("the empty-bin image: {}", e.what());
-    }
-    PPRNET_CHECK(eb.width == cam.width && eb.height == cam.height,
-                 "the empty-bin PNG is {}x{} but the camera is {}x{}: it must be a capture of the "
-                 "same camera",
-                 eb.width, eb.height, cam.width, cam.height);
-    const DepthImage e = io::decode_depth_image(eb, cam.clip_start, cam.clip_end);
-    reference = cloud::make_empty_bin({&e}, d.median_radius);
-    crop = cloud::empty_bin_crop(reference, d.margin, d.sigmas);
-  } else if (rc.kind == cloud::CropKind::BinBox) {
-    crop.mode = cloud::CropOptions::Mode::BinBox;
-    crop.box_world = rc.box;
+    // The size from the header first: a large declared image is a 413, not
+    // a decode.
+    const auto [w, h] = png_header_size(rc.empty_bin_png, "the empty-bin PNG");
+    if (static_cast<int64_t>(w) * static_cast<int64_t>(h) > limits.max_image_pixels)
+      throw TooLarge(fmt::format("the empty-bin PNG declares {}x{} pixels, over the limit of {}",
+                                 w, h, limits.max_image_pixels));
+    PPRNET_CHECK(static_cast<int64_t>(w) == cam.width && static_cast<int64_t>(h) == cam.height,
+                 "the empty-bin PNG is {}x{} but the camera is {}x{}: it must be a capture of "
+                 "the same camera",
+                 w, h, cam.width, cam.height);
   }
-  const infer::PredictResult r = p.predict_depth(depth, cam, o, crop);
+  data::CropSpec spec;
+  spec.kind = rc.kind;
+  spec.box_world = rc.box;
+  spec.reference_margin = d.margin;
+  spec.reference_sigmas = d.sigmas;
+  spec.reference_median_radius = d.median_radius;
+  const data::SceneInput in = data::scene_input_from_memory(png, cam, spec, rc.empty_bin_png);
+  const infer::PredictResult r =
+      p.predict_depth(in.depth, in.camera, o, in.crop.options, in.crop.segmentation());
   json body = infer::result_to_json(r);
   body["crop"] = cloud::to_string(rc.kind);
   if (r.cloud_points == 0)
@@ -358,7 +289,7 @@ Reply handle_predict_depth(const infer::Predictor& p, const infer::PredictOption
     check_camera_size(cam, limits);
     const RequestCrop rc = resolve_crop(crop, "", empty_bin_png, std::nullopt);
     check_png_size(png_bytes, "the depth PNG", cam, limits);
-    return run_depth(p, o, decode_png16(png_bytes), cam, rc, crop, limits);
+    return run_depth(p, o, png_bytes, cam, rc, crop, limits);
   });
 }
 
@@ -380,7 +311,7 @@ Reply handle_predict_json(const infer::Predictor& p, const infer::PredictOptions
       PPRNET_CHECK(j["camera_params"].is_string(), "\"camera_params\" must be a string");
       cam = io::parse_camera_params(j["camera_params"].get<std::string>(), "camera_params");
     } else if (j.contains("camera")) {
-      cam = io::parse_camera_params(camera_text_from_json(j["camera"]), "camera");
+      cam = io::camera_from_json(j["camera"], "camera");
     }
     if (has_cam) check_camera_size(cam, limits);
     if (j.contains("depth_png_base64")) {
@@ -400,7 +331,7 @@ Reply handle_predict_json(const infer::Predictor& p, const infer::PredictOptions
       const RequestCrop rc = resolve_crop(crop, crop_name, empty_bin, box_from_json(j));
       const std::string png = base64_decode(j["depth_png_base64"].get<std::string>());
       check_png_size(png, "the depth PNG", cam, limits);
-      return run_depth(p, o, decode_png16(png), cam, rc, crop, limits);
+      return run_depth(p, o, png, cam, rc, crop, limits);
     }
     if (j.contains("points")) {
       const json& pts = j["points"];

@@ -1,6 +1,7 @@
 #include "pprnet/sim/pile.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/core/stopwatch.h"
 #include "pprnet/core/log.h"
 #include "pprnet/sim/mesh_query.h"
 #include "pprnet/sim/random.h"
@@ -13,7 +14,6 @@
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <map>
@@ -503,7 +503,7 @@ void PileSimulator::Impl::build_world() {
 
 bool PileSimulator::Impl::drop_next() {
   if (dropped >= opt.max_instances || full) return false;
-  const auto t0 = std::chrono::steady_clock::now();
+  const Stopwatch t0;
   const int batch = std::min(opt.drop_batch, opt.max_instances - dropped);
   const double rim = opt.tote.height;
   const double top = pile_top();
@@ -633,7 +633,7 @@ bool PileSimulator::Impl::drop_next() {
   last.full = full;
   last.steps = steps;
   last.physics_seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      t0.s();
   (void)removed_before;
   return true;
 }

@@ -17,7 +17,6 @@
 #include <torch/torch.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <condition_variable>
 #include <filesystem>
@@ -263,7 +262,7 @@ void draw_curve(const std::string& path, const std::vector<json>& lines) {
 }  // namespace
 
 TrainReport train(const TrainOptions& o) {
-  const auto t_start = std::chrono::steady_clock::now();
+  const Stopwatch t_start;
   PPRNET_CHECK(!o.data_dir.empty(), "train: --data is required");
   PPRNET_CHECK(!o.out_dir.empty(), "train: --out is required");
   PPRNET_CHECK(o.epochs >= 1, "--epochs must be at least 1, got {}", o.epochs);
@@ -473,7 +472,7 @@ TrainReport train(const TrainOptions& o) {
       net->set_bn_momentum(bn_momentum_at(o, epoch));
     }
     const Batch b = timed_ms(split.loader_ms, [&] { return loader.get(step); });
-    const auto t0 = std::chrono::steady_clock::now();
+    const Stopwatch t0;
     opt.zero_grad();
     Terms terms;
     torch::Tensor loss = timed_ms(split.forward_ms, [&] {
@@ -495,7 +494,7 @@ TrainReport train(const TrainOptions& o) {
       });
     }
     timed_ms(split.optimizer_ms, [&] { opt.step(); });
-    compute_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    compute_s += t0.s();
     ++split.steps;
     ++step;
     samples_done += o.batch;
@@ -571,7 +570,7 @@ TrainReport train(const TrainOptions& o) {
   rep.steps = step;
   rep.best_loss = best;
   rep.samples_per_s = samples_done / std::max(1e-9, compute_s);
-  rep.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  rep.wall_s = t_start.s();
   return rep;
 }
 

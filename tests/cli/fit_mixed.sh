@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# pprnet fit on a mixed bin of two library parts, started from a shipped
+# single-part model: the network gets the semantic branch (the backbone
+# initialised from the one-class weights), validation and test are scored
+# per class (CLASS=poseutils for each part), and the card lists each class.
+#
+#   tests/cli/fit_mixed.sh PPRNET_EXE MODELS_DIR   (CTest: cli_fit_mixed)
+set -euo pipefail
+EXE=${1:?usage: fit_mixed.sh PPRNET_EXE MODELS_DIR}
+MODELS=${2:?usage: fit_mixed.sh PPRNET_EXE MODELS_DIR}
+T=$(mktemp -d)
+trap 'rm -rf "$T"' EXIT
+fail() { echo "FAIL: $*" >&2; exit 1; }
+
+ARGS=(fit --part hex_nut --part washer --out "$T/model" --work "$T/work" --train-scenes 8
+      --val-scenes 2 --test-scenes 2 --max-instances 4 --hours 0.03 --round-minutes 1 --no-icp
+      --ranks 1 --init-from "$MODELS/washer/model.ckpt")
+# A stop between the first round's training and its validation; the resumed
+# round trains nothing and must not measure the epoch time from that.
+set +e
+PPRNET_FIT_TEST_STOP_BEFORE_VALIDATION=1 "$EXE" "${ARGS[@]}" > "$T/out0" 2> "$T/err0"
+rc=$?
+set -e
+[ "$rc" = 3 ] || fail "the test stop did not happen (rc $rc): $(tail -3 "$T/err0")"
+"$EXE" "${ARGS[@]}" > "$T/out" 2> "$T/err" || fail "mixed fit failed: $(tail -5 "$T/err")"
+grep -q "no epoch trained in this call" "$T/err" \
+  || fail "the resumed round measured its epoch time from nothing: $(grep -m3 round "$T/err")"
+grep -q "where they fit" "$T/work/logs/train.log" \
+  || fail "training did not start from the one-class weights: $(grep -m3 -i init "$T/work/logs/train.log")"
+grep -q "Per class" "$T/model/README.md" || fail "card without per-class AP"
+grep -q '`hex_nut`' "$T/model/README.md" || fail "card does not name the class hex_nut"
+grep -q '`washer`' "$T/model/README.md" || fail "card does not name the class washer"
+grep -q '"num_classes": 2' "$T/model/fit.json" || fail "test evaluation was not per class"
+# predict reports each detection's class by name.
+"$EXE" predict --model "$T/model/model.ckpt" --dataset "$T/work/test" --out "$T/pred" \
+  > /dev/null 2> "$T/err2" || fail "predict failed: $(tail -3 "$T/err2")"
+cat "$T"/pred/*.json | grep -q '"class_name"' || fail "results without class names"
+echo "fit_mixed: ok"
