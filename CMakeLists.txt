@@ -39,9 +39,10 @@ include(PprnetModule)
 pprnet_module(core     DEPS Eigen3::Eigen nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt)
 pprnet_module(geometry DEPS pprnet_core nanoflann::nanoflann)
 pprnet_module(io       DEPS pprnet_core pprnet_geometry pprnet_assimp PNG::PNG)
+pprnet_module(draw     DEPS pprnet_core pprnet_geometry pprnet_io)
 pprnet_module(eval     DEPS pprnet_core pprnet_geometry pprnet_io nanoflann::nanoflann)
 pprnet_module(sim      DEPS pprnet_core pprnet_geometry pprnet_io pprnet_bullet)
-pprnet_module(render   DEPS pprnet_core pprnet_geometry pprnet_io pprnet_embree)
+pprnet_module(render   DEPS pprnet_core pprnet_geometry pprnet_io pprnet_draw pprnet_embree)
 pprnet_module(cloud    DEPS pprnet_core pprnet_geometry pprnet_io)
 pprnet_module(data     DEPS pprnet_core pprnet_geometry pprnet_io pprnet_cloud pprnet_render pprnet_sim)
 pprnet_module(cluster  DEPS pprnet_core pprnet_geometry)
@@ -55,9 +56,9 @@ if(PPRNET_WITH_TORCH)
   pprnet_module(ops    SHARED DEPS pprnet_torch)
   pprnet_module(model  DEPS pprnet_core pprnet_geometry pprnet_io pprnet_ops pprnet_torch)
   pprnet_module(train  DEPS pprnet_core pprnet_geometry pprnet_io pprnet_cloud pprnet_data
-                pprnet_render pprnet_model pprnet_ops pprnet_torch)
+                pprnet_draw pprnet_render pprnet_model pprnet_ops pprnet_torch)
   pprnet_module(infer  DEPS pprnet_core pprnet_geometry pprnet_io pprnet_cloud pprnet_cluster
-                pprnet_data pprnet_grasp pprnet_model pprnet_registration pprnet_render
+                pprnet_data pprnet_draw pprnet_grasp pprnet_model pprnet_registration pprnet_render
                 pprnet_torch)
   pprnet_module(serve  DEPS pprnet_core pprnet_io pprnet_data pprnet_infer pprnet_httplib)
   pprnet_module(benchmark DEPS pprnet_core pprnet_io pprnet_data pprnet_eval pprnet_infer

@@ -27,7 +27,7 @@
 
 #include "pprnet/core/error.h"
 #include "pprnet/io/json_io.h"
-#include "pprnet/train/curve_plot.h"
+#include "pprnet/draw/curve_plot.h"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -587,15 +587,15 @@ void Fit::stage_card() {
     return ev.contains(k) ? fmt::format("{:.3f}", ev[k].value("AP", 0.0)) : std::string("—");
   };
   // Time-to-AP picture.
-  pprnet::train::CurveSeries s{"validation AP", {20, 90, 200}, {}, {}};
+  pprnet::draw::CurveSeries s{"validation AP", {20, 90, 200}, {}, {}};
   for (const auto& r : st_["rounds"]) {
     s.x.push_back(r["elapsed_s"].get<double>() / 60.0);
     s.y.push_back(r["val_ap"].get<double>());
   }
-  pprnet::train::CurveAxes axes;
+  pprnet::draw::CurveAxes axes;
   axes.x_label = "WALL TIME (MIN)";
   axes.log_y = false;
-  pprnet::train::write_curve_png((out_ / "time-to-ap.png").string(), {s},
+  pprnet::draw::write_curve_png((out_ / "time-to-ap.png").string(), {s},
                                  "Validation AP against wall time (pprnet fit)", axes);
   if (fs::exists(work_ / "run" / "curve.png"))
     fs::copy_file(work_ / "run" / "curve.png", out_ / "curve.png",

@@ -296,7 +296,7 @@ TEST_F(InferTest, PredictorRunsEveryStageAndWritesReadableResults) {
   // may cover a given instance's few dots).
   bool has_colour = false;
   for (size_t k = 0; k < r.detections.size() && !has_colour; ++k) {
-    const auto c = render::instance_colour(static_cast<int>(k));
+    const auto c = draw::instance_colour(static_cast<int>(k));
     for (size_t i = 0; i + 2 < in.data.size() && !has_colour; i += 3)
       has_colour = in.data[i] == c[0] && in.data[i + 1] == c[1] && in.data[i + 2] == c[2];
   }

@@ -1,7 +1,7 @@
 #include "pprnet/render/scene_view.h"
 
 #include "pprnet/core/error.h"
-#include "pprnet/render/bitmap_font.h"
+#include "pprnet/draw/bitmap_font.h"
 
 #include <gtest/gtest.h>
 
@@ -10,6 +10,7 @@
 
 using namespace pprnet;
 using namespace pprnet::render;
+using namespace pprnet::draw;
 
 TEST(BitmapFont, EveryGlyphHasInkAndDigitsDiffer) {
   const std::string chars = "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZ.,:;-+_/<>=%#()[]*'!?";

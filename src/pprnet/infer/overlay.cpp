@@ -1,7 +1,8 @@
 #include "pprnet/infer/overlay.h"
 
 #include "pprnet/core/error.h"
-#include "pprnet/render/bitmap_font.h"
+#include "pprnet/draw/bitmap_font.h"
+#include "pprnet/draw/raster.h"
 #include "pprnet/render/scene_view.h"
 
 #include <algorithm>
@@ -12,29 +13,10 @@
 namespace pprnet::infer {
 namespace {
 
-using render::Rgb;
-
-void put(ImageRGB8& img, int x, int y, const Rgb& c) {
-  if (x < 0 || y < 0 || x >= img.width || y >= img.height) return;
-  for (int k = 0; k < 3; ++k) img(x, y, k) = c[k];
-}
-
-void disc(ImageRGB8& img, double cx, double cy, int r, const Rgb& c) {
-  const int x0 = static_cast<int>(std::floor(cx)), y0 = static_cast<int>(std::floor(cy));
-  for (int dy = -r; dy <= r; ++dy)
-    for (int dx = -r; dx <= r; ++dx)
-      if (dx * dx + dy * dy <= r * r) put(img, x0 + dx, y0 + dy, c);
-}
-
-void line(ImageRGB8& img, Vec2 a, Vec2 b, int thickness, const Rgb& c) {
-  const double len = (b - a).norm();
-  const int steps = std::max(1, static_cast<int>(std::ceil(len * 2)));
-  if (!std::isfinite(len) || len > 1e5) return;
-  for (int s = 0; s <= steps; ++s) {
-    const Vec2 p = a + (b - a) * (static_cast<double>(s) / steps);
-    disc(img, p.x(), p.y(), std::max(0, thickness / 2), c);
-  }
-}
+using draw::disc;
+using draw::line;
+using draw::put_pixel;
+using draw::Rgb;
 
 }  // namespace
 
@@ -60,7 +42,7 @@ ImageRGB8 draw_overlay(const PredictResult& r, const std::vector<ClassInfo>& cla
         const float z = (*depth)(x / S, y / S);
         if (!(z > 0 && std::isfinite(z))) continue;
         const auto g = static_cast<uint8_t>(60 + 160 * (1.0 - (z - lo) / span));  // near = light
-        put(img, x, y, {g, g, g});
+        put_pixel(img, x, y, {g, g, g});
       }
   }
   auto project = [&](const Vec3& p, Vec2& uv) {
@@ -77,7 +59,7 @@ ImageRGB8 draw_overlay(const PredictResult& r, const std::vector<ClassInfo>& cla
       Vec2 uv;
       if (!project(r.points[i].cast<double>(), uv)) continue;
       disc(img, uv.x(), uv.y(), o.point_radius,
-           d < 0 ? Rgb{130, 130, 150} : render::instance_colour(d));
+           d < 0 ? Rgb{130, 130, 150} : draw::instance_colour(d));
     }
   // Axes and labels.
   const Rgb axis_colour[3] = {{235, 40, 40}, {40, 220, 40}, {60, 110, 255}};
@@ -93,15 +75,15 @@ ImageRGB8 draw_overlay(const PredictResult& r, const std::vector<ClassInfo>& cla
       if (project(d.T_cam_obj * (len * Vec3::Unit(a)), e))
         line(img, o2, e, o.axis_thickness, axis_colour[a]);
     }
-    disc(img, o2.x(), o2.y(), o.axis_thickness + 1, render::instance_colour(static_cast<int>(k)));
+    disc(img, o2.x(), o2.y(), o.axis_thickness + 1, draw::instance_colour(static_cast<int>(k)));
     std::string label = d.pick_rank >= 0 ? "#" + std::to_string(d.pick_rank + 1) : "#?";
     if (d.pick_rank >= 0 && !d.pick_feasible) label += "x";
     const int tx = static_cast<int>(o2.x()) + 6, ty = static_cast<int>(o2.y()) - 4 * o.text_scale;
     // A dark box behind the text keeps it readable over any colour.
-    const int tw = render::text_width(label, o.text_scale), th = render::text_height(o.text_scale);
+    const int tw = draw::text_width(label, o.text_scale), th = draw::text_height(o.text_scale);
     for (int y = ty - 1; y <= ty + th; ++y)
-      for (int x = tx - 1; x <= tx + tw; ++x) put(img, x, y, {0, 0, 0});
-    render::draw_text(img, tx, ty, label, {255, 255, 255}, o.text_scale);
+      for (int x = tx - 1; x <= tx + tw; ++x) put_pixel(img, x, y, {0, 0, 0});
+    draw::draw_text(img, tx, ty, label, {255, 255, 255}, o.text_scale);
   }
   return img;
 }

@@ -5,7 +5,7 @@
 // image pixel): the depth image as a grey map (near = light) when given,
 // else a dark background; the network's N points projected as small dots —
 // grey when they belong to no detection, else in their detection's colour
-// (render::instance_colour); each detection's pose as projected axes from
+// (draw::instance_colour); each detection's pose as projected axes from
 // its origin (x red, y green, z blue, length = half the class diameter);
 // and next to each detection its pick rank + 1 ("#1" = pick first; "x" when
 // no pick order was planned or the pick is infeasible: "#3x"). The points

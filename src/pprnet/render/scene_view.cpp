@@ -11,30 +11,20 @@
 namespace pprnet::render {
 namespace {
 
+using draw::depth_colour;
+using draw::draw_text;
+using draw::fill_rect;
+using draw::instance_colour;
+using draw::mix;
+using draw::Rgb;
+using draw::scale_rgb;
+using draw::text_height;
+using draw::text_width;
+
 const Rgb kNoDepth = {38, 38, 42};
 const Rgb kPanel = {20, 20, 24};
 const Rgb kText = {235, 235, 235};
 const Rgb kDimText = {150, 150, 150};
-
-void fill_rect(ImageRGB8& img, int x0, int y0, int w, int h, const Rgb& c) {
-  for (int y = std::max(0, y0); y < std::min(img.height, y0 + h); ++y) {
-    for (int x = std::max(0, x0); x < std::min(img.width, x0 + w); ++x) {
-      for (int k = 0; k < 3; ++k) img(x, y, k) = c[k];
-    }
-  }
-}
-
-Rgb scale_rgb(const Rgb& c, double f) {
-  return {static_cast<uint8_t>(std::clamp(c[0] * f, 0.0, 255.0)),
-          static_cast<uint8_t>(std::clamp(c[1] * f, 0.0, 255.0)),
-          static_cast<uint8_t>(std::clamp(c[2] * f, 0.0, 255.0))};
-}
-
-Rgb mix(const Rgb& a, const Rgb& b, double t) {
-  Rgb r;
-  for (int k = 0; k < 3; ++k) r[k] = static_cast<uint8_t>(std::lround(a[k] * (1 - t) + b[k] * t));
-  return r;
-}
 
 struct Box {
   int x, y, w, h;
@@ -44,47 +34,6 @@ struct Box {
 };
 
 }  // namespace
-
-Rgb depth_colour(double t) {
-  // Anchors of a turbo-like rainbow, near (t = 0) to far (t = 1).
-  static const double kT[] = {0.0, 0.12, 0.27, 0.42, 0.55, 0.68, 0.82, 1.0};
-  static const Rgb kC[] = {{122, 4, 3},    {215, 50, 10},  {250, 140, 35}, {225, 220, 55},
-                           {130, 250, 90}, {30, 210, 200}, {60, 120, 230}, {48, 18, 90}};
-  t = std::clamp(std::isfinite(t) ? t : 1.0, 0.0, 1.0);
-  int i = 0;
-  while (i < 6 && t > kT[i + 1]) ++i;
-  return mix(kC[i], kC[i + 1], (t - kT[i]) / (kT[i + 1] - kT[i]));
-}
-
-Rgb instance_colour(int k) {
-  const double h = std::fmod(0.13 + 0.6180339887 * k, 1.0) * 6.0;
-  const double s = 0.75, v = 1.0;
-  const int i = static_cast<int>(h);
-  const double f = h - i, p = v * (1 - s), q = v * (1 - s * f), t = v * (1 - s * (1 - f));
-  double r, g, b;
-  switch (i % 6) {
-    case 0:
-      r = v, g = t, b = p;
-      break;
-    case 1:
-      r = q, g = v, b = p;
-      break;
-    case 2:
-      r = p, g = v, b = t;
-      break;
-    case 3:
-      r = p, g = q, b = v;
-      break;
-    case 4:
-      r = t, g = p, b = v;
-      break;
-    default:
-      r = v, g = p, b = q;
-      break;
-  }
-  return {static_cast<uint8_t>(255 * r), static_cast<uint8_t>(255 * g),
-          static_cast<uint8_t>(255 * b)};
-}
 
 ImageRGB8 draw_scene_view(const DepthImage& depth, const Image16& seg,
                           const std::vector<GtInstance>& gt, const SceneViewOptions& o) {

@@ -12,7 +12,8 @@
 
 #include "pprnet/io/png_io.h"
 #include "pprnet/io/scene_io.h"
-#include "pprnet/render/bitmap_font.h"
+#include "pprnet/draw/bitmap_font.h"
+#include "pprnet/draw/raster.h"
 
 #include <string>
 #include <vector>
@@ -35,11 +36,5 @@ struct SceneViewOptions {
 /// Throws pprnet::Error when sizes disagree or options are out of range.
 ImageRGB8 draw_scene_view(const DepthImage& depth, const Image16& segmentation,
                           const std::vector<GtInstance>& gt, const SceneViewOptions& opts = {});
-
-/// The colour map: t = 0 → near (dark red), 0.5 → green-yellow, 1 → far (dark blue);
-/// a turbo-like rainbow, t clamped to [0, 1].
-Rgb depth_colour(double t);
-/// A distinct bright colour for instance number `k` (golden-ratio hues).
-Rgb instance_colour(int k);
 
 }  // namespace pprnet::render

@@ -12,7 +12,7 @@
 #include "pprnet/model/net_config.h"
 #include "pprnet/model/pprnet_net.h"
 #include "pprnet/ops/ops.h"
-#include "pprnet/train/curve_plot.h"
+#include "pprnet/draw/curve_plot.h"
 
 #include <torch/torch.h>
 
@@ -238,8 +238,8 @@ void write_metrics(const std::string& path, const std::vector<json>& lines) {
 }
 
 void draw_curve(const std::string& path, const std::vector<json>& lines) {
-  CurveSeries tr{"TRAIN", {30, 90, 200}, {}, {}}, va{"VALIDATION", {220, 60, 30}, {}, {}};
-  CurveSeries tr_epoch{"TRAIN (EPOCH)", {40, 160, 60}, {}, {}};
+  draw::CurveSeries tr{"TRAIN", {30, 90, 200}, {}, {}}, va{"VALIDATION", {220, 60, 30}, {}, {}};
+  draw::CurveSeries tr_epoch{"TRAIN (EPOCH)", {40, 160, 60}, {}, {}};
   for (const auto& j : lines) {
     const double step = j.value("step", 0.0);
     if (j.value("kind", "") == "step") {
@@ -254,9 +254,9 @@ void draw_curve(const std::string& path, const std::vector<json>& lines) {
       }
     }
   }
-  std::vector<CurveSeries> s{tr, tr_epoch};
+  std::vector<draw::CurveSeries> s{tr, tr_epoch};
   if (!va.x.empty()) s.push_back(va);
-  write_curve_png(path, s, "PPR-NET TRAINING LOSS");
+  draw::write_curve_png(path, s, "PPR-NET TRAINING LOSS");
 }
 
 }  // namespace

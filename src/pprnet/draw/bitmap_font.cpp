@@ -1,9 +1,9 @@
-#include "pprnet/render/bitmap_font.h"
+#include "pprnet/draw/bitmap_font.h"
 
 #include <cctype>
 #include <cstring>
 
-namespace pprnet::render {
+namespace pprnet::draw {
 namespace {
 
 struct Glyph {
@@ -117,4 +117,4 @@ int draw_text(ImageRGB8& img, int x, int y, const std::string& text, const Rgb& 
   return x;
 }
 
-}  // namespace pprnet::render
+}  // namespace pprnet::draw

@@ -1,15 +1,15 @@
-// pprnet/train/curve_plot.h — the training-curve picture (PNG) of a run:
+// pprnet/draw/curve_plot.h — the training-curve picture (PNG) of a run:
 // loss against training step, one line per series, log-scaled y axis (or
 // any series against any x on a linear axis: CurveAxes).
 #pragma once
 
-#include "pprnet/io/png_io.h"
+#include "pprnet/geometry/image.h"
 
 #include <array>
 #include <string>
 #include <vector>
 
-namespace pprnet::train {
+namespace pprnet::draw {
 
 struct CurveSeries {
   std::string label;
@@ -31,4 +31,4 @@ ImageRGB8 plot_curves(const std::vector<CurveSeries>& series, const std::string&
 void write_curve_png(const std::string& path, const std::vector<CurveSeries>& series,
                      const std::string& title, const CurveAxes& axes = {});
 
-}  // namespace pprnet::train
+}  // namespace pprnet::draw

@@ -1,6 +1,8 @@
-#include "pprnet/train/curve_plot.h"
+#include "pprnet/draw/curve_plot.h"
 
-#include "pprnet/render/bitmap_font.h"
+#include "pprnet/draw/bitmap_font.h"
+#include "pprnet/draw/raster.h"
+#include "pprnet/io/png_io.h"
 
 #include <fmt/format.h>
 
@@ -9,25 +11,13 @@
 #include <functional>
 #include <limits>
 
-namespace pprnet::train {
+namespace pprnet::draw {
 
 namespace {
 
-void set_px(ImageRGB8& img, int x, int y, const std::array<uint8_t, 3>& c) {
-  if (x < 0 || y < 0 || x >= img.width || y >= img.height) return;
-  for (int k = 0; k < 3; ++k) img(x, y, k) = c[k];
-}
-
-void line(ImageRGB8& img, double x0, double y0, double x1, double y1,
-          const std::array<uint8_t, 3>& c, int thick = 1) {
-  const int n = static_cast<int>(std::max(std::abs(x1 - x0), std::abs(y1 - y0))) + 1;
-  for (int i = 0; i <= n; ++i) {
-    const double t = n > 0 ? static_cast<double>(i) / n : 0;
-    const int x = static_cast<int>(std::lround(x0 + t * (x1 - x0)));
-    const int y = static_cast<int>(std::lround(y0 + t * (y1 - y0)));
-    for (int dx = 0; dx < thick; ++dx)
-      for (int dy = 0; dy < thick; ++dy) set_px(img, x + dx, y + dy, c);
-  }
+/// A segment in plot coordinates (pixels).
+void seg(ImageRGB8& img, double x0, double y0, double x1, double y1, const Rgb& c, int thick = 1) {
+  draw::line(img, Vec2(x0, y0), Vec2(x1, y1), thick, c);
 }
 
 }  // namespace
@@ -50,9 +40,9 @@ ImageRGB8 plot_curves(const std::vector<CurveSeries>& series, const std::string&
       ymax = std::max(ymax, s.y[i]);
     }
   const std::array<uint8_t, 3> black{0, 0, 0}, grey{210, 210, 210};
-  render::draw_text(img, left, 8, title, black, 2);
+  draw_text(img, left, 8, title, black, 2);
   if (xmin > xmax) {
-    render::draw_text(img, left + 10, top + ph / 2, "no data yet", black, 2);
+    draw_text(img, left + 10, top + ph / 2, "no data yet", black, 2);
     return img;
   }
   if (xmax == xmin) xmax = xmin + 1;
@@ -68,9 +58,9 @@ ImageRGB8 plot_curves(const std::vector<CurveSeries>& series, const std::string&
         const double v = m * std::pow(10.0, d);
         if (std::log10(v) > ly1 + 1e-9) break;
         const double y = Y(v);
-        line(img, left, y, left + pw, y, grey);
+        seg(img, left, y, left + pw, y, grey);
         if (m == 1.0 || ly1 - ly0 <= 2)
-          render::draw_text(img, 4, static_cast<int>(y) - 3, fmt::format("{:.3g}", v), black);
+          draw_text(img, 4, static_cast<int>(y) - 3, fmt::format("{:.3g}", v), black);
       }
     }
   } else {
@@ -78,24 +68,24 @@ ImageRGB8 plot_curves(const std::vector<CurveSeries>& series, const std::string&
     Y = [=](double y) { return top + ph - y / y1 * ph; };
     for (int i = 0; i <= 10; ++i) {
       const double v = y1 * i / 10.0;
-      line(img, left, Y(v), left + pw, Y(v), grey);
+      seg(img, left, Y(v), left + pw, Y(v), grey);
       if (i % 2 == 0)
-        render::draw_text(img, 4, static_cast<int>(Y(v)) - 3, fmt::format("{:.2g}", v), black);
+        draw_text(img, 4, static_cast<int>(Y(v)) - 3, fmt::format("{:.2g}", v), black);
     }
   }
   // X ticks: 5 intervals.
   for (int i = 0; i <= 5; ++i) {
     const double v = xmin + (xmax - xmin) * i / 5.0;
     const double x = X(v);
-    line(img, x, top + ph, x, top + ph + 4, black);
+    seg(img, x, top + ph, x, top + ph + 4, black);
     const std::string lab = fmt::format("{:.0f}", v);
-    render::draw_text(img, static_cast<int>(x) - render::text_width(lab) / 2, top + ph + 8, lab,
+    draw_text(img, static_cast<int>(x) - text_width(lab) / 2, top + ph + 8, lab,
                       black);
   }
-  render::draw_text(img, left + pw / 2 - render::text_width(axes.x_label) / 2, H - 16,
+  draw_text(img, left + pw / 2 - text_width(axes.x_label) / 2, H - 16,
                     axes.x_label, black);
-  line(img, left, top, left, top + ph, black);
-  line(img, left, top + ph, left + pw, top + ph, black);
+  seg(img, left, top, left, top + ph, black);
+  seg(img, left, top + ph, left + pw, top + ph, black);
   // Series and legend.
   int ly = top + 6;
   for (const auto& s : series) {
@@ -104,14 +94,14 @@ ImageRGB8 plot_curves(const std::vector<CurveSeries>& series, const std::string&
     for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
       if (!(s.y[i] > 0 || (!axes.log_y && s.y[i] == 0)) || !std::isfinite(s.y[i])) continue;
       const double x = X(s.x[i]), y = Y(s.y[i]);
-      if (have_prev) line(img, px, py, x, y, s.colour, 2);
-      else set_px(img, static_cast<int>(x), static_cast<int>(y), s.colour);
+      if (have_prev) seg(img, px, py, x, y, s.colour, 2);
+      else put_pixel(img, static_cast<int>(x), static_cast<int>(y), s.colour);
       px = x;
       py = y;
       have_prev = true;
     }
-    line(img, left + pw - 150, ly + 3, left + pw - 130, ly + 3, s.colour, 3);
-    render::draw_text(img, left + pw - 124, ly, s.label, black);
+    seg(img, left + pw - 150, ly + 3, left + pw - 130, ly + 3, s.colour, 3);
+    draw_text(img, left + pw - 124, ly, s.label, black);
     ly += 12;
   }
   return img;
@@ -122,4 +112,4 @@ void write_curve_png(const std::string& path, const std::vector<CurveSeries>& se
   io::write_png_rgb(path, plot_curves(series, title, 800, 500, axes));
 }
 
-}  // namespace pprnet::train
+}  // namespace pprnet::draw
