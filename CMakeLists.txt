@@ -56,7 +56,7 @@ if(PPRNET_WITH_TORCH)
   pprnet_module(ops    SHARED DEPS pprnet_torch)
   pprnet_module(model  DEPS pprnet_core pprnet_geometry pprnet_io pprnet_ops pprnet_torch)
   pprnet_module(train  DEPS pprnet_core pprnet_geometry pprnet_io pprnet_cloud pprnet_data
-                pprnet_draw pprnet_render pprnet_model pprnet_ops pprnet_torch)
+                pprnet_draw pprnet_model pprnet_ops pprnet_torch)
   pprnet_module(infer  DEPS pprnet_core pprnet_geometry pprnet_io pprnet_cloud pprnet_cluster
                 pprnet_data pprnet_draw pprnet_grasp pprnet_model pprnet_registration pprnet_render
                 pprnet_torch)

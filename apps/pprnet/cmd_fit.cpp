@@ -26,6 +26,7 @@
 #include "command.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/core/stopwatch.h"
 #include "pprnet/io/json_io.h"
 #include "pprnet/draw/curve_plot.h"
 
@@ -304,7 +305,7 @@ void Fit::stage_data() {
   const Set sets[] = {{"train", a_.train_scenes, a_.seed},
                       {"val", a_.val_scenes, a_.seed + 1},
                       {"test", a_.test_scenes, a_.seed + 2}};
-  const auto t = Clock::now();
+  const pprnet::Stopwatch t;
   for (const auto& s : sets) {
     const fs::path dir = work_ / s.name;
     const fs::path done = dir / fmt::format(".complete-{}-{}", s.scenes, s.seed);
@@ -331,7 +332,7 @@ void Fit::stage_data() {
                                            {"dataset", "stats", (work_ / s.name).string(), "--json"}));
   st_["data_stats"] = stats;
   st_["stage_s"]["data"] =
-      st_["stage_s"].value("data", 0.0) + std::chrono::duration<double>(Clock::now() - t).count();
+      st_["stage_s"].value("data", 0.0) + t.s();
   st_["stage"] = "train";
   save();
 }
@@ -415,7 +416,7 @@ void Fit::stage_train() {
     stage_ = fmt::format("train round {}", r + 1);
     watch_metrics_ = run / "metrics.jsonl";
     detail_.clear();
-    const auto rt = Clock::now();
+    const pprnet::Stopwatch rt;
     std::vector<std::vector<std::string>> args, env;
     const int port = 22000 + static_cast<int>(::getpid() % 20000);
     const bool resume = fs::exists(run / "last.ckpt");
@@ -439,7 +440,7 @@ void Fit::stage_train() {
     }
     const int epochs_before = epoch_lines(run / "metrics.jsonl");
     children(fmt::format("training round {}", r + 1), "train", args, env);
-    const double round_s = std::chrono::duration<double>(Clock::now() - rt).count();
+    const double round_s = rt.s();
     // The epoch time from the epochs this call trained: a round resumed after
     // a stop in its validation trains none (its checkpoint is already at the
     // target), and its few seconds must not plan the rest of the budget.
@@ -489,7 +490,7 @@ void Fit::stage_train() {
     detail_ = fmt::format(" round {}: val AP {:.3f} (best {:.3f})", r + 1, ap,
                           st_.value("best_val_ap", 0.0));
     st_["stage_s"]["train"] = st_["stage_s"].value("train", 0.0) +
-                              std::chrono::duration<double>(Clock::now() - rt).count();
+                              rt.s();
     save();
     progress(true);
   }
@@ -499,7 +500,7 @@ void Fit::stage_train() {
 }
 
 void Fit::stage_tune() {
-  const auto t = Clock::now();
+  const pprnet::Stopwatch t;
   const std::string ckpt = (work_ / "best-ap.ckpt").string();
   json grid = st_.value("tune_grid", json::array());
   const double vis[] = {0.1, 0.2, 0.35};
@@ -520,13 +521,13 @@ void Fit::stage_tune() {
   for (const auto& g : grid)
     if (g["val_ap"].get<double>() > best["val_ap"].get<double>()) best = g;
   st_["inference"] = best;
-  st_["stage_s"]["tune"] = std::chrono::duration<double>(Clock::now() - t).count();
+  st_["stage_s"]["tune"] = t.s();
   st_["stage"] = "eval";
   save();
 }
 
 void Fit::stage_eval() {
-  const auto t = Clock::now();
+  const pprnet::Stopwatch t;
   fs::create_directories(out_);
   // The model: the checkpoint that scored best on validation.
   fs::copy_file(work_ / "best-ap.ckpt", out_ / "model.ckpt.tmp",
@@ -575,7 +576,7 @@ void Fit::stage_eval() {
                                   "--crop", "empty-bin", "--json"};
     st_["latency"] = json::parse(child_json("timing the model", "latency", args));
   }
-  st_["stage_s"]["eval"] = std::chrono::duration<double>(Clock::now() - t).count();
+  st_["stage_s"]["eval"] = t.s();
   st_["stage"] = "card";
   save();
 }

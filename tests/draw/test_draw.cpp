@@ -1,5 +1,6 @@
 // Drawing into pictures (draw/): raster primitives clip and colour what they
 // should, the font writes text, curve plots show their series.
+#include "pprnet/core/error.h"
 #include "pprnet/draw/bitmap_font.h"
 #include "pprnet/draw/curve_plot.h"
 #include "pprnet/draw/raster.h"
@@ -95,6 +96,8 @@ TEST(CurvePlot, SeriesAppearInTheirColourAndNonFiniteValuesAreSkipped) {
   EXPECT_GT(count(ap, Rgb{0, 120, 0}), 20u);
   // Nothing to draw still gives a picture (axes, title).
   EXPECT_EQ(plot_curves({}, "EMPTY", 120, 80).width, 120);
+  EXPECT_THROW(plot_curves({}, "TINY", 60, 40), Error);  // no room for the frame
+  EXPECT_THROW(plot_curves({}, "NEGATIVE", -5, 300), Error);
 }
 
 }  // namespace

@@ -1,5 +1,7 @@
 #include "pprnet/draw/curve_plot.h"
 
+#include "pprnet/core/error.h"
+
 #include "pprnet/draw/bitmap_font.h"
 #include "pprnet/draw/raster.h"
 #include "pprnet/io/png_io.h"
@@ -24,6 +26,10 @@ void seg(ImageRGB8& img, double x0, double y0, double x1, double y1, const Rgb& 
 
 ImageRGB8 plot_curves(const std::vector<CurveSeries>& series, const std::string& title, int W,
                       int H, const CurveAxes& axes) {
+  // The frame takes 90 × 75 pixels; below 100 × 80 nothing fits.
+  PPRNET_CHECK(W >= 100 && H >= 80 && W <= kMaxImageSide && H <= kMaxImageSide,
+               "curve plot: size {}x{} outside 100x80 ... {}x{}", W, H, kMaxImageSide,
+               kMaxImageSide);
   ImageRGB8 img(W, H, 3, 255);
   const int left = 70, right = 20, top = 30, bottom = 45;
   const int pw = W - left - right, ph = H - top - bottom;
