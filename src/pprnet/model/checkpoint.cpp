@@ -107,51 +107,40 @@ NetConfig config_of(torch::serialize::InputArchive& ar, const std::string& path)
   return net_config_from_json(j, "checkpoint " + path + ": config");
 }
 
-/// Copies every parameter and buffer of `module` from `ar`, checking names
-/// and shapes; `prefix` is the dotted path for messages.
+/// Copies every parameter and buffer of `module` from `ar`; `prefix` is the
+/// dotted path for messages. With `fresh` null a missing tensor or another
+/// shape is an error naming it; otherwise such tensors keep their values and
+/// their dotted names are appended to `fresh`.
 void load_tensors(torch::nn::Module& module, torch::serialize::InputArchive& ar,
-                  const std::string& prefix, const std::string& path) {
+                  const std::string& prefix, const std::string& path,
+                  std::vector<std::string>* fresh = nullptr) {
   torch::NoGradGuard no_grad;
   auto load_one = [&](const std::string& name, torch::Tensor& dst, bool is_buffer) {
     torch::Tensor src;
-    if (!ar.try_read(name, src, is_buffer))
+    const bool found = ar.try_read(name, src, is_buffer);
+    if (found && src.sizes() == dst.sizes()) {
+      dst.copy_(src);
+    } else if (fresh) {
+      fresh->push_back(prefix + name);
+    } else if (!found) {
       fail("checkpoint {}: tensor '{}{}' is missing", path, prefix, name);
-    if (src.sizes() != dst.sizes())
+    } else {
       fail("checkpoint {}: tensor '{}{}' has shape {} in the file, {} in the network", path, prefix,
            name, c10::str(src.sizes()), c10::str(dst.sizes()));
-    dst.copy_(src);
-  };
-  for (auto& p : module.named_parameters(/*recurse=*/false)) load_one(p.key(), p.value(), false);
-  for (auto& b : module.named_buffers(/*recurse=*/false)) load_one(b.key(), b.value(), true);
-  for (auto& child : module.named_children()) {
-    torch::serialize::InputArchive sub;
-    if (!ar.try_read(child.key(), sub))
-      fail("checkpoint {}: module '{}{}' is missing", path, prefix, child.key());
-    load_tensors(*child.value(), sub, prefix + child.key() + ".", path);
-  }
-}
-
-/// Copies the tensors of `module` that `ar` holds with the same name and
-/// shape; appends the dotted names of the others to `fresh`.
-void load_matching_tensors(torch::nn::Module& module, torch::serialize::InputArchive& ar,
-                           const std::string& prefix, std::vector<std::string>& fresh) {
-  torch::NoGradGuard no_grad;
-  auto load_one = [&](const std::string& name, torch::Tensor& dst, bool is_buffer) {
-    torch::Tensor src;
-    if (ar.try_read(name, src, is_buffer) && src.sizes() == dst.sizes())
-      dst.copy_(src);
-    else
-      fresh.push_back(prefix + name);
-  };
-  for (auto& p : module.named_parameters(/*recurse=*/false)) load_one(p.key(), p.value(), false);
-  for (auto& b : module.named_buffers(/*recurse=*/false)) load_one(b.key(), b.value(), true);
-  for (auto& child : module.named_children()) {
-    torch::serialize::InputArchive sub;
-    if (!ar.try_read(child.key(), sub)) {
-      for (auto& p : child.value()->named_parameters()) fresh.push_back(prefix + child.key() + "." + p.key());
-      continue;
     }
-    load_matching_tensors(*child.value(), sub, prefix + child.key() + ".", fresh);
+  };
+  for (auto& p : module.named_parameters(/*recurse=*/false)) load_one(p.key(), p.value(), false);
+  for (auto& b : module.named_buffers(/*recurse=*/false)) load_one(b.key(), b.value(), true);
+  for (auto& child : module.named_children()) {
+    torch::serialize::InputArchive sub;
+    if (ar.try_read(child.key(), sub)) {
+      load_tensors(*child.value(), sub, prefix + child.key() + ".", path, fresh);
+    } else if (fresh) {
+      for (auto& p : child.value()->named_parameters())
+        fresh->push_back(prefix + child.key() + "." + p.key());
+    } else {
+      fail("checkpoint {}: module '{}{}' is missing", path, prefix, child.key());
+    }
   }
 }
 
@@ -215,7 +204,7 @@ std::vector<std::string> init_matching_weights(const std::string& path, PPRNet& 
   torch::serialize::InputArchive model_ar;
   if (!ar.try_read("model", model_ar)) fail("checkpoint {}: no 'model' entry", path);
   std::vector<std::string> fresh;
-  load_matching_tensors(*net, model_ar, "", fresh);
+  load_tensors(*net, model_ar, "", path, &fresh);
   return fresh;
 }
 

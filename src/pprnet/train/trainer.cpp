@@ -290,10 +290,12 @@ TrainReport train(const TrainOptions& o) {
   // Network configuration.
   model::NetConfig cfg;
   const bool init = !(o.resume && have_last) && !o.init_from.empty();
+  int64_t init_classes = 0;  // classes of the --init-from checkpoint
   if (o.resume && have_last) {
     cfg = model::read_checkpoint_config(last_path);
   } else if (init) {
     cfg = model::read_checkpoint_config(o.init_from);  // the network of the weights
+    init_classes = cfg.num_classes;
   } else if (!o.config_override.is_null() && !o.config_override.empty()) {
     cfg = model::net_config_from_json(o.config_override, "config override");
   } else {
@@ -363,7 +365,7 @@ TrainReport train(const TrainOptions& o) {
   } else if (init) {
     // Weights only; a fresh schedule. A checkpoint with another number of
     // classes (a single-part model starting a mixed bin) gives what fits.
-    if (model::read_checkpoint_config(o.init_from).num_classes == cfg.num_classes) {
+    if (init_classes == cfg.num_classes) {
       model::load_checkpoint(o.init_from, net, nullptr);
       if (chief) log::info("initialised from the weights of {}", o.init_from);
     } else {
