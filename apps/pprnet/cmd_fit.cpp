@@ -64,6 +64,7 @@ struct Args {
   int batch = 8, ranks = 0;
   double lr = 1e-3;
   double round_minutes = 10;
+  double class_balance = 0;  ///< train --class-balance (a mixed bin's small parts)
   bool restart = false;
   bool no_icp = false;
   std::string command;  ///< the options as given (the card's "Reproduce")
@@ -162,7 +163,7 @@ int Fit::ranks() const {
 
 json Fit::config() const {
   // What the data and the training depend on: a change means another fit.
-  return {{"parts", a_.parts},          {"mesh", a_.mesh},
+  json c = {{"parts", a_.parts},          {"mesh", a_.mesh},
           {"units", a_.units},          {"symmetry", a_.symmetry},
           {"poseutils", a_.poseutils},  {"train_scenes", a_.train_scenes},
           {"val_scenes", a_.val_scenes}, {"test_scenes", a_.test_scenes},
@@ -170,6 +171,9 @@ json Fit::config() const {
           {"preset", a_.preset},        {"physics", a_.physics},
           {"init_from", a_.init_from},  {"batch", a_.batch},
           {"lr", a_.lr},                {"hours", a_.hours}};
+  // Only when set, so that fits started before the option existed resume.
+  if (a_.class_balance > 0) c["class_balance"] = a_.class_balance;
+  return c;
 }
 
 void Fit::load_or_init() {
@@ -427,6 +431,8 @@ void Fit::stage_train() {
                                  "--lr", fmt::format("{}", a_.lr), "--decay-epochs",
                                  std::to_string(decay), "--crop", "empty-bin", "--workers", "1",
                                  "--seed", std::to_string(a_.seed)};
+      if (a_.class_balance > 0)
+        x.insert(x.end(), {"--class-balance", fmt::format("{}", a_.class_balance)});
       if (resume) x.push_back("--resume");
       else {
         x.insert(x.end(), {"--preset", a_.preset});
@@ -664,7 +670,9 @@ void Fit::stage_card() {
       "curve.png.\n",
       a_.max_instances, a_.train_scenes, a_.seed, a_.val_scenes, a_.seed + 1, a_.test_scenes,
       a_.seed + 2, a_.physics, a_.preset, a_.batch, a_.lr, st_.value("decay_epochs", 0),
-      a_.init_from.empty() ? "" : fmt::format(", started from `{}`", a_.init_from));
+      (a_.init_from.empty() ? "" : fmt::format(", started from `{}`", a_.init_from)) +
+          (a_.class_balance > 0 ? fmt::format(", class balance α = {}", a_.class_balance)
+                                : std::string()));
   md += fmt::format("\nReproduce: `pprnet fit {}`\n", st_.value("command", std::string()));
   pprnet::io::write_file_atomic((out_ / "README.md").string(), md);
   json summary = st_;
@@ -741,6 +749,11 @@ void setup(CLI::App& root) {
       ->check(CLI::Range(2, 256))
       ->capture_default_str();
   cmd->add_option("--lr", a->lr)->check(CLI::PositiveNumber)->capture_default_str();
+  cmd->add_option("--class-balance", a->class_balance,
+                  "train --class-balance: weigh a mixed bin's classes by (mean / own point "
+                  "count)^α (0 = the paper)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   cmd->add_option("--ranks", a->ranks, "Training processes (0: one per core, at most 2)")
       ->check(CLI::Range(0, 64));
   cmd->add_option("--round-minutes", a->round_minutes,

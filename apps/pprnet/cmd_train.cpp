@@ -82,6 +82,12 @@ void setup(CLI::App& root) {
   cmd->add_option("--w-rotation", o->w_rotation, "Loss weight")->capture_default_str();
   cmd->add_option("--w-visibility", o->w_visibility, "Loss weight")->capture_default_str();
   cmd->add_option("--w-semantic", o->w_semantic, "Loss weight")->capture_default_str();
+  cmd->add_option("--class-balance", o->class_balance,
+                  "Class balance α in [0, 1]: weigh each point by (mean class count / its "
+                  "class's count in the batch)^α, so that small parts of a mixed bin count "
+                  "(0 = the paper)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   cmd->add_option("--world-size", o->distributed.world_size, "Data-parallel processes")
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();

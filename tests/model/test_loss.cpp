@@ -220,6 +220,48 @@ TEST(Loss, BackgroundPointsAndEmptyScenesAreHandled) {
   EXPECT_NEAR(L.semantic.item<double>(), 0.0, 1e-12);
 }
 
+TEST(Loss, ClassBalanceWeighsEachClassByItsShareOfThePoints) {
+  // 10 points of class 0 (each 1 cm off on x), 90 of class 1 (exact): the
+  // translation term is 200·Σ w·d / Σ w, and the balance multiplies the
+  // points' weights by (mean count / own count)^α, renormalised to mean 1.
+  const int64_t n = 100, n0 = 10;
+  LossTargets t;
+  t.centres = torch::zeros({1, n, 3});
+  t.rotations = torch::eye(3).expand({1, n, 3, 3}).clone();
+  t.visibility = torch::ones({1, n});
+  t.class_ids = torch::ones({1, n}, torch::kLong);
+  t.class_ids.index_put_({0, torch::indexing::Slice(0, n0)}, 0);
+  NetOutput p = perfect(t, 2);
+  p.centres.index_put_({0, torch::indexing::Slice(0, n0), 0}, 0.01f);
+  const std::vector<ClassSymmetry> classes{finite({Mat3::Identity()}, Vec3(0.02, 0.03, 0.04)),
+                                           revolution(0.03, false)};
+  auto translation = [&](double alpha, const LossTargets& tt) {
+    LossOptions o;
+    o.class_balance = alpha;
+    return compute_loss(p, tt, classes, o).translation.item<double>();
+  };
+  EXPECT_NEAR(translation(0.0, t), 200.0 * n0 * 0.01 / n, 1e-5);  // the paper: 0.2
+  // α = 1: multipliers 50/10 = 5 and 50/90; their mean over the points is 1.
+  EXPECT_NEAR(translation(1.0, t), 200.0 * n0 * 5 * 0.01 / n, 1e-4);  // 1.0
+  // α = 0.5: √5 and √(5/9), renormalised by 100 / (10√5 + 90√(5/9)): class 0 gets 2.5.
+  EXPECT_NEAR(translation(0.5, t), 200.0 * n0 * 2.5 * 0.01 / n, 1e-4);  // 0.5
+  // Background points count for no class; one class present: no change.
+  LossTargets bg = t;
+  bg.class_ids.index_put_({0, torch::indexing::Slice(n0, n)}, -1);
+  bg.visibility.index_put_({0, torch::indexing::Slice(n0, n)}, 0.0);
+  EXPECT_NEAR(translation(1.0, bg), translation(0.0, bg), 1e-6);
+  EXPECT_NEAR(translation(0.0, bg), 200.0 * 0.01, 1e-4);
+  // Balanced classes: unchanged.
+  LossTargets even = t;
+  even.class_ids.index_put_({0, torch::indexing::Slice(0, n / 2)}, 0);
+  EXPECT_NEAR(translation(1.0, even), translation(0.0, even), 1e-6);
+  LossOptions bad;
+  bad.class_balance = 1.5;
+  EXPECT_THROW(compute_loss(p, t, classes, bad), Error);
+  bad.class_balance = std::nan("");
+  EXPECT_THROW(compute_loss(p, t, classes, bad), Error);
+}
+
 TEST(Loss, BadArgumentsThrow) {
   std::mt19937_64 rng(5);
   const LossTargets t = random_targets(2, rng);

@@ -2,6 +2,8 @@
 
 #include "pprnet/core/error.h"
 
+#include <cmath>
+
 namespace pprnet::model {
 
 namespace {
@@ -78,7 +80,26 @@ LossTerms compute_loss(const NetOutput& pred, const LossTargets& target,
     PPRNET_CHECK(nc == 1, "loss: class_ids are required for a network with {} classes", nc);
     cls = torch::zeros({M}, pred.centres.options().dtype(torch::kLong));
   }
-  const torch::Tensor valid = (cls >= 0).to(dtype);
+  PPRNET_CHECK(std::isfinite(o.class_balance) && o.class_balance >= 0 && o.class_balance <= 1,
+               "loss: class balance must be in [0, 1], got {}", o.class_balance);
+  torch::Tensor valid = (cls >= 0).to(dtype);
+  if (nc > 1 && o.class_balance > 0) {
+    // Per-class point counts in the batch (background excluded), the
+    // multiplier (n̄ / n_k)^α per point, normalised to a valid-point mean of 1.
+    const torch::Tensor counts =
+        torch::bincount(cls.clamp_min(0), valid, nc).to(dtype).detach();  // [nc]
+    const torch::Tensor present = counts > 0;
+    const int64_t np = present.sum().item<int64_t>();
+    if (np > 1) {
+      const torch::Tensor mean = counts.sum() / double(np);
+      const torch::Tensor mult =
+          torch::where(present, torch::pow(mean / counts.clamp_min(1), o.class_balance),
+                       torch::zeros_like(counts));
+      torch::Tensor per_point = mult.index_select(0, cls.clamp_min(0)) * valid;
+      per_point = per_point * (valid.sum() / per_point.sum().clamp_min(1e-12));
+      valid = per_point;
+    }
+  }
   const torch::Tensor w = vis * valid;
   const torch::Tensor wsum = w.sum().clamp_min(1e-12);
 

@@ -37,6 +37,17 @@ struct LossOptions {
   double visibility_weight = 50.0;
   double semantic_weight = 1.0;              ///< β; not published, our choice
   bool semantic_visibility_weighted = true;  ///< CE weighted by v̂ (reference); else uniform
+  /// Class balance α ∈ [0, 1] (our addition; 0 = the paper): each point's
+  /// weight in every term is multiplied by (n̄ / n_k)^α, where n_k is the
+  /// number of valid points of its class in the batch and n̄ their mean over
+  /// the classes present, then renormalised so that the valid points' mean
+  /// multiplier is 1 (the terms keep their scale). In a mixed bin the parts'
+  /// share of the points follows their visible area, not their count: in the
+  /// three-part bin (hex nut, brick, washer) a nut is 2 % of the points, a
+  /// brick 86 %, so with α = 0 the nut barely enters the loss. α = 1 weighs
+  /// every class present equally; α = 0.5 halves the imbalance in log terms.
+  /// Without effect for one class.
+  double class_balance = 0.0;
   RotationNorm rotation_norm = RotationNorm::L1;
   double frobenius_eps = 1e-12;  ///< inside the sqrt (finite gradient at 0)
 };

@@ -346,6 +346,7 @@ TrainReport train(const TrainOptions& o) {
   lo.rotation_weight = o.w_rotation;
   lo.visibility_weight = o.w_visibility;
   lo.semantic_weight = o.w_semantic;
+  lo.class_balance = o.class_balance;
 
   torch::manual_seed(o.seed);
   model::PPRNet net(cfg);
@@ -396,6 +397,7 @@ TrainReport train(const TrainOptions& o) {
     json opts_json = {{"data", o.data_dir}, {"val", o.val_dir}, {"preset", cfg.preset},
                       {"epochs", o.epochs}, {"batch", o.batch}, {"lr", o.lr},
                       {"world_size", W}, {"seed", o.seed}, {"config", model::to_json(cfg)},
+                      {"class_balance", o.class_balance},
                       {"scenes", n}, {"steps_per_epoch", steps_per_epoch}};
     io::write_json_file((run / "options.json").string(), opts_json);
   }

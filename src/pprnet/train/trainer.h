@@ -86,6 +86,8 @@ struct TrainOptions {
   bool augment_enabled = true;
   /// Loss weights (model::LossOptions): translation, rotation, visibility, semantic.
   double w_translation = 200, w_rotation = 200, w_visibility = 50, w_semantic = 1;
+  /// Class balance α (model::LossOptions::class_balance): 0 = the paper.
+  double class_balance = 0;
   DistributedOptions distributed;
   /// Test seam: called after each optimiser step with the global step;
   /// throwing from it stops training at once, as a kill would (no checkpoint).
