@@ -105,7 +105,6 @@ void BM_ClusterInstances16384(benchmark::State& state) {
   }
   pc::PointPredictions pred;
   pred.num_points = n;
-  pred.points = v.centres.data();  // the points themselves do not matter here
   pred.centres = v.centres.data();
   pred.rotations = rot.data();
   pred.visibility = vis.data();

@@ -47,7 +47,7 @@ struct Setup {
   pprnet::TriangleMesh mesh = blob_mesh();
   pr::IcpModel model = pr::IcpModel::from_mesh(mesh, 4000, 1);
   Pose truth, init;
-  std::vector<Vec3> scene;
+  pprnet::PointSet scene;
   Setup() {
     std::mt19937_64 rng(5);
     std::normal_distribution<double> nd(0.0, 0.0005);
@@ -60,7 +60,7 @@ struct Setup {
       for (size_t i = 0; i < s.size(); ++i) {
         const Vec3 p = T * s.points[i];
         if ((T.R * s.normals[i]).dot(-p) > 0 && (p - truth.t).norm() < 0.08)
-          scene.push_back(p + Vec3(nd(rng), nd(rng), nd(rng)));
+          scene.push_back((p + Vec3(nd(rng), nd(rng), nd(rng))).cast<float>());
       }
     }
     init.R = pprnet::axis_angle(Vec3(1, 2, -1), 4 * M_PI / 180) * truth.R;

@@ -128,6 +128,21 @@ TEST(Resample, SubsetWithoutRepeatsAndRepeatsWhenShort) {
   EXPECT_THROW(resample_indices({}, 10, Resample::Random, 0), Error);
 }
 
+TEST(Resample, GatherTakesThePointsOfTheIndicesAndChecksThem) {
+  const PointSet pts{{0, 0, 1}, {1, 0, 1}, {2, 0, 1}};
+  const PointSet g = gather(pts, {2, 0, 2});
+  ASSERT_EQ(g.size(), 3u);
+  EXPECT_EQ(g[0], pts[2]);
+  EXPECT_EQ(g[1], pts[0]);
+  EXPECT_EQ(g[2], pts[2]);
+  // A PointSet is [N, 3] packed floats: the network reads it in place.
+  EXPECT_EQ(g.data()->data()[3 * 1 + 0], 0.0f);
+  EXPECT_EQ(g.data()->data()[3 * 2 + 0], 2.0f);
+  EXPECT_TRUE(gather(pts, {}).empty());
+  EXPECT_THROW(gather(pts, {3}), Error);
+  EXPECT_THROW(gather(pts, {-1}), Error);
+}
+
 // Regression: when short (fewer points than asked for) the result began with
 // the points in input order — image row order — so the network's ball query
 // (first K points in a ball) saw one-sided neighbourhoods on sparse scenes
@@ -262,14 +277,13 @@ TEST(Augment, RotationKeepsObjectFrameCoordinates) {
     for (size_t k = 0; k < a.num_points(); ++k) {
       auto local = [](const Sample& x, size_t k) {
         Eigen::Map<const Eigen::Matrix<float, 3, 3, Eigen::RowMajor>> R(&x.rotation[9 * k]);
-        const Vec3f d(x.xyz[3 * k] - x.centre[3 * k], x.xyz[3 * k + 1] - x.centre[3 * k + 1],
-                      x.xyz[3 * k + 2] - x.centre[3 * k + 2]);
+        const Vec3f d = x.xyz[k] - Eigen::Map<const Vec3f>(&x.centre[3 * k]);
         return Vec3f(R.transpose() * d);
       };
       EXPECT_LT((local(a, k) - local(before, k)).norm(), 1e-5);
       Eigen::Map<const Eigen::Matrix<float, 3, 3, Eigen::RowMajor>> R(&a.rotation[9 * k]);
       EXPECT_TRUE(is_rotation(R.cast<double>(), 1e-5));
-      EXPECT_FLOAT_EQ(a.xyz[3 * k + 2], before.xyz[3 * k + 2]);  // about the camera z
+      EXPECT_FLOAT_EQ(a.xyz[k].z(), before.xyz[k].z());  // about the camera z
     }
   }
 }

@@ -35,7 +35,6 @@ struct Scene {
   pc::PointPredictions view() const {
     pc::PointPredictions p;
     p.num_points = votes.centres.rows();
-    p.points = votes.centres.data();
     p.centres = votes.centres.data();
     p.rotations = rot.data();
     p.visibility = vis.data();

@@ -18,7 +18,7 @@ namespace {
 struct PlateScene {
   Camera camera;
   Pose plate;  // object → camera
-  std::vector<float> xyz;
+  PointSet xyz;
   registration::IcpModel model = registration::IcpModel::from_mesh(render::make_box(0.06, 0.04, 0.006));
 
   explicit PlateScene(bool with_floor = true) {
@@ -42,10 +42,10 @@ struct PlateScene {
         else
           continue;
         const Vec3 p = camera.back_project(c, r, z);
-        xyz.insert(xyz.end(), {float(p.x()), float(p.y()), float(p.z())});
+        xyz.push_back(p.cast<float>());
       }
   }
-  ObservedDepth observed() const { return ObservedDepth(camera, xyz.data(), int64_t(xyz.size() / 3)); }
+  ObservedDepth observed() const { return ObservedDepth(camera, xyz); }
   Pose moved(const Vec3& d) const { return Pose{plate.R, plate.t + d}; }
 };
 
@@ -85,7 +85,7 @@ TEST(FreeSpace, HiddenPosesAndUnobservedPixelsAreNoEvidence) {
   EXPECT_GT(c.tested, 0);
   EXPECT_LT(c.fraction(), 0.01);
   // No points at all: nothing tested.
-  const ObservedDepth empty(s.camera, nullptr, 0);
+  const ObservedDepth empty(s.camera, PointSet{});
   EXPECT_EQ(free_space_violations(s.model, s.plate, empty, 0.004).tested, 0);
   EXPECT_EQ(empty.near_depth(-5, 3), std::numeric_limits<float>::infinity());
 }
@@ -103,10 +103,9 @@ TEST(FreeSpace, BadArgumentsThrow) {
   const auto obs = s.observed();
   EXPECT_THROW(free_space_violations(s.model, s.plate, obs, -1.0), Error);
   EXPECT_THROW(free_space_violations(s.model, s.plate, obs, std::nan("")), Error);
-  EXPECT_THROW(ObservedDepth(s.camera, nullptr, 3), Error);
   Camera none = s.camera;
   none.width = 0;
-  EXPECT_THROW(ObservedDepth(none, s.xyz.data(), 1), Error);
+  EXPECT_THROW(ObservedDepth(none, s.xyz), Error);
 }
 
 }  // namespace

@@ -83,7 +83,7 @@ struct PerfectScene {
   cluster::PointPredictions view() const {
     cluster::PointPredictions p;
     p.num_points = static_cast<int64_t>(sample.num_points());
-    p.points = sample.xyz.data();
+    p.points = &sample.xyz;
     p.centres = sample.centre.data();
     p.rotations = sample.rotation.data();
     p.visibility = visibility.data();

@@ -62,13 +62,14 @@ Mat3 random_rotation(std::mt19937_64& rng) {
 
 // What a camera at `cam` sees of the object at pose T: surface samples whose
 // normal faces the camera, with Gaussian noise.
-void add_view(const Pose& T, const Vec3& cam, double noise, uint64_t seed, std::vector<Vec3>& out) {
+void add_view(const Pose& T, const Vec3& cam, double noise, uint64_t seed, pprnet::PointSet& out) {
   const auto s = pprnet::sample_surface(mesh(), 1500, seed);
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> nd(0.0, noise);
   for (size_t i = 0; i < s.size(); ++i) {
     const Vec3 p = T * s.points[i];
-    if ((T.R * s.normals[i]).dot(cam - p) > 0) out.push_back(p + Vec3(nd(rng), nd(rng), nd(rng)));
+    if ((T.R * s.normals[i]).dot(cam - p) > 0)
+      out.push_back((p + Vec3(nd(rng), nd(rng), nd(rng))).cast<float>());
   }
 }
 
@@ -78,7 +79,7 @@ double rot_err(const Mat3& A, const Mat3& B) {
 
 struct Case {
   Pose truth, init;
-  std::vector<Vec3> scene;
+  pprnet::PointSet scene;  // float, as the pipeline's points
 };
 
 // Object at a random orientation 1 m below the camera (camera frame, z
@@ -96,14 +97,14 @@ Case make_case(uint64_t seed, double dt, double da, bool neighbour = true) {
   add_view(c.truth, cam, 0.0005, seed * 7 + 1, c.scene);
   if (neighbour) {
     Pose other{random_rotation(rng), c.truth.t + Vec3(0.09, 0.02 * u(rng), -0.01)};
-    std::vector<Vec3> nb;
+    pprnet::PointSet nb;
     add_view(other, cam, 0.0005, seed * 7 + 2, nb);
-    for (const Vec3& p : nb)
-      if ((p - c.truth.t).norm() < 0.08) c.scene.push_back(p);  // the crop around the detection
+    for (const pprnet::Vec3f& p : nb)
+      if ((p.cast<double>() - c.truth.t).norm() < 0.08) c.scene.push_back(p);  // the crop around the detection
   }
   const size_t clutter = c.scene.size() / 20;
   for (size_t i = 0; i < clutter; ++i)
-    c.scene.push_back(c.truth.t + Vec3(0.08 * u(rng), 0.08 * u(rng), 0.08 * u(rng)));
+    c.scene.push_back((c.truth.t + Vec3(0.08 * u(rng), 0.08 * u(rng), 0.08 * u(rng))).cast<float>());
   const Vec3 axis(nd(rng), nd(rng), nd(rng));
   const Vec3 dir = Vec3(nd(rng), nd(rng), nd(rng)).normalized();
   c.init.R = pprnet::axis_angle(axis, da) * c.truth.R;
@@ -182,8 +183,8 @@ TEST(Icp, EmptyOrFarSceneKeepsPose) {
   EXPECT_EQ(r.fitness, 0);
   EXPECT_LT((r.pose.t - c.init.t).norm(), 1e-12);
   // All points 1 m away: no pair within the gate.
-  std::vector<Vec3> far;
-  for (const Vec3& p : c.scene) far.push_back(p + Vec3(1, 0, 0));
+  pprnet::PointSet far;
+  for (const pprnet::Vec3f& p : c.scene) far.push_back(p + pprnet::Vec3f(1, 0, 0));
   const auto f = pr::refine_pose(model(), far, c.init);
   EXPECT_EQ(f.iterations, 0);
   EXPECT_LT((f.pose.t - c.init.t).norm(), 1e-12);
@@ -215,10 +216,11 @@ TEST(Icp, ModelAndOptionValidation) {
 }
 
 TEST(Icp, CropSphere) {
-  std::vector<float> xyz{0, 0, 0, 0.1f, 0, 0, 0.3f, 0, 0, NAN, 0, 0};
-  const auto s = pr::crop_sphere(xyz.data(), 4, Vec3::Zero(), 0.2);
+  const pprnet::PointSet xyz{{0, 0, 0}, {0.1f, 0, 0}, {0.3f, 0, 0}, {NAN, 0, 0}};
+  const auto s = pr::crop_sphere(xyz, Vec3::Zero(), 0.2);
   ASSERT_EQ(s.size(), 2u);
-  EXPECT_THROW(pr::crop_sphere(xyz.data(), 4, Vec3::Zero(), -1), pprnet::Error);
+  EXPECT_EQ(s[1], xyz[1]);
+  EXPECT_THROW(pr::crop_sphere(xyz, Vec3::Zero(), -1), pprnet::Error);
 }
 
 TEST(Icp, RefinePosesOnOneCloud) {
@@ -228,33 +230,28 @@ TEST(Icp, RefinePosesOnOneCloud) {
   const Vec3 shift(0.3, 0, 0);
   b.truth.t += shift;
   b.init.t += shift;
-  std::vector<float> xyz;
+  pprnet::PointSet xyz;
   for (const Case* c : std::vector<const Case*>{&a, &b})
-    for (const Vec3& p : c->scene) {
-      const Vec3 q = c == &b ? Vec3(p + shift) : p;
-      xyz.insert(xyz.end(),
-                 {static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z())});
-    }
-  const auto r =
-      pr::refine_poses(model(), xyz.data(), static_cast<int64_t>(xyz.size() / 3), {a.init, b.init});
+    for (const pprnet::Vec3f& p : c->scene)
+      xyz.push_back(c == &b ? pprnet::Vec3f(p + shift.cast<float>()) : p);
+  const auto r = pr::refine_poses(model(), xyz, {a.init, b.init});
   ASSERT_EQ(r.size(), 2u);
   EXPECT_LT((r[0].pose.t - a.truth.t).norm(), 0.001);
   EXPECT_LT((r[1].pose.t - b.truth.t).norm(), 0.001);
   EXPECT_LT(rot_err(r[1].pose.R, b.truth.R), 0.75 * kDeg);
   Pose bad = a.init;
   bad.R *= 3.0;
-  EXPECT_THROW(pr::refine_poses(model(), xyz.data(), 1, {bad}), pprnet::Error);
+  EXPECT_THROW(pr::refine_poses(model(), xyz, {bad}), pprnet::Error);
 
   // Thinned neighbourhoods (max_points): fewer scene points, same pose.
   pr::IcpOptions thin;
   thin.max_points = 150;
   ASSERT_GT(a.scene.size(), 3 * static_cast<size_t>(thin.max_points));
-  const auto t = pr::refine_poses(model(), xyz.data(), static_cast<int64_t>(xyz.size() / 3),
-                                  {a.init, b.init}, thin);
+  const auto t = pr::refine_poses(model(), xyz, {a.init, b.init}, thin);
   EXPECT_LT((t[0].pose.t - a.truth.t).norm(), 0.001);
   EXPECT_LT((t[1].pose.t - b.truth.t).norm(), 0.001);
   EXPECT_LE(t[0].num_inliers, thin.max_points);
   EXPECT_GT(r[0].num_inliers, thin.max_points);
   thin.max_points = -1;
-  EXPECT_THROW(pr::refine_poses(model(), xyz.data(), 1, {a.init}, thin), pprnet::Error);
+  EXPECT_THROW(pr::refine_poses(model(), xyz, {a.init}, thin), pprnet::Error);
 }

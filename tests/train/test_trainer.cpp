@@ -300,7 +300,9 @@ std::vector<torch::Tensor> batch_gradients(const SampleSet& set, model::PPRNet& 
     t.rotations = f(s.rotation, {1, N, 3, 3});
     t.visibility = f(s.visibility, {1, N});
     t.class_ids = torch::zeros({1, N}, torch::kInt64);
-    const auto out = net->forward(f(s.xyz, {1, N, 3}));
+    const auto out = net->forward(
+        torch::from_blob(const_cast<float*>(s.xyz.data()->data()), {1, N, 3}, torch::kFloat32)
+            .clone());
     const auto l = model::compute_loss(out, t, {sym}).total;
     total = total.defined() ? total + l : l;
   }

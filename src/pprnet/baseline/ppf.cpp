@@ -123,10 +123,7 @@ std::vector<ScoredPose> PpfDetector::detect(const cloud::PointCloud& scene,
     io.trim_fraction = 0.9;
     std::vector<Pose> init;
     for (const auto& h : kept) init.push_back(h.T_cam_obj);
-    static_assert(sizeof(Vec3f) == 3 * sizeof(float), "Vec3f must be packed");
-    const auto refined = registration::refine_poses(
-        *impl_->icp_model, reinterpret_cast<const float*>(scene.points.data()),
-        static_cast<int64_t>(scene.size()), init, io);
+    const auto refined = registration::refine_poses(*impl_->icp_model, scene.points, init, io);
     for (size_t k = 0; k < kept.size(); ++k) {
       kept[k].T_cam_obj = refined[k].pose;
       kept[k].score = static_cast<double>(refined[k].num_inliers);

@@ -200,7 +200,7 @@ std::vector<int32_t> farthest_point(const std::vector<Vec3f>& pts, size_t n, std
 
 }  // namespace
 
-std::vector<int32_t> resample_indices(const std::vector<Vec3f>& points, size_t n, Resample mode,
+std::vector<int32_t> resample_indices(const PointSet& points, size_t n, Resample mode,
                                       uint64_t seed) {
   const size_t N = points.size();
   PPRNET_CHECK(N > 0, "cannot resample an empty point cloud to {} points", n);
@@ -228,6 +228,17 @@ std::vector<int32_t> resample_indices(const std::vector<Vec3f>& points, size_t n
   // order subsets of its cache, so inference on sparse scenes (fewer points
   // than the network's count) must not differ from it.
   std::shuffle(out.begin(), out.end(), rng);
+  return out;
+}
+
+PointSet gather(const PointSet& points, const std::vector<int32_t>& indices) {
+  PointSet out;
+  out.reserve(indices.size());
+  for (const int32_t i : indices) {
+    PPRNET_CHECK(i >= 0 && static_cast<size_t>(i) < points.size(),
+                 "gather: index {} outside a set of {} points", i, points.size());
+    out.push_back(points[static_cast<size_t>(i)]);
+  }
   return out;
 }
 

@@ -43,7 +43,7 @@ namespace pprnet::cloud {
 
 /// Points seen by a camera.
 struct PointCloud {
-  std::vector<Vec3f> points;  ///< metres, camera frame
+  PointSet points;             ///< metres, camera frame
   std::vector<int32_t> pixel; ///< source pixel (y * width + x), or -1 when not from an image
 
   size_t size() const { return points.size(); }
@@ -116,7 +116,10 @@ size_t remove_non_finite(PointCloud& cloud);
 ///   shuffled (never in input order: see point_cloud.cpp).
 /// - FarthestPoint: farthest-point sampling (first index random), repeats when short.
 enum class Resample { Random, FarthestPoint };
-std::vector<int32_t> resample_indices(const std::vector<Vec3f>& points, size_t n, Resample mode,
+std::vector<int32_t> resample_indices(const PointSet& points, size_t n, Resample mode,
                                       uint64_t seed);
+
+/// points[indices[k]] for each k (indices checked against the size).
+PointSet gather(const PointSet& points, const std::vector<int32_t>& indices);
 
 }  // namespace pprnet::cloud

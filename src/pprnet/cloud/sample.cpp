@@ -61,7 +61,7 @@ Sample make_sample(const PointCloud& cloud, const Image16& segmentation,
 
   const auto idx = resample_indices(cloud.points, opts.num_points, opts.resample, opts.seed);
   const size_t N = idx.size();
-  s.xyz.resize(N * 3);
+  s.xyz.resize(N);
   s.instance.resize(N);
   s.class_id.resize(N);
   s.centre.assign(N * 3, 0.f);
@@ -70,7 +70,7 @@ Sample make_sample(const PointCloud& cloud, const Image16& segmentation,
   for (size_t k = 0; k < N; ++k) {
     const size_t i = static_cast<size_t>(idx[k]);
     const Vec3f& p = cloud.points[i];
-    for (int c = 0; c < 3; ++c) s.xyz[k * 3 + c] = p[c];
+    s.xyz[k] = p;
     const int32_t inst = inst_of[i];
     s.instance[k] = inst;
     if (inst < 0) {
@@ -148,7 +148,7 @@ struct Reader {
 
 void write_sample(const std::string& path, const Sample& s) {
   const uint64_t N = s.num_points(), M = s.instances.size();
-  PPRNET_CHECK(s.xyz.size() == 3 * N && s.class_id.size() == N && s.centre.size() == 3 * N &&
+  PPRNET_CHECK(s.xyz.size() == N && s.class_id.size() == N && s.centre.size() == 3 * N &&
                    s.rotation.size() == 9 * N && s.visibility.size() == N,
                "{}: inconsistent sample arrays", path);
   std::string out;
@@ -195,7 +195,7 @@ Sample read_sample(const std::string& path) {
   PPRNET_CHECK(buf.size() == expected, "{}: sample file is {} bytes, expected {} ({})", path,
                buf.size(), expected, buf.size() < expected ? "truncated" : "trailing data");
   Sample s;
-  r.get_vec(s.xyz, N * 3);
+  r.get_vec(s.xyz, N);
   r.get_vec(s.instance, N);
   r.get_vec(s.class_id, N);
   r.get_vec(s.centre, N * 3);
@@ -232,7 +232,7 @@ void augment(Sample& s, const AugmentOptions& opts, uint64_t seed) {
     const double a = (2 * uni(rng) - 1) * opts.rotate_z_max_deg * M_PI / 180.0;
     const Mat3 Rz = axis_angle(Vec3::UnitZ(), a);
     Vec3 c = Vec3::Zero();
-    for (size_t k = 0; k < N; ++k) c += Vec3(s.xyz[3 * k], s.xyz[3 * k + 1], s.xyz[3 * k + 2]);
+    for (size_t k = 0; k < N; ++k) c += s.xyz[k].cast<double>();
     c /= static_cast<double>(N);
     c.z() = 0;  // the axis is parallel to the camera's z, through the centroid
     auto rot_point = [&](float* p) {
@@ -240,7 +240,7 @@ void augment(Sample& s, const AugmentOptions& opts, uint64_t seed) {
       for (int i = 0; i < 3; ++i) p[i] = static_cast<float>(q[i]);
     };
     for (size_t k = 0; k < N; ++k) {
-      rot_point(&s.xyz[3 * k]);
+      rot_point(s.xyz[k].data());
       rot_point(&s.centre[3 * k]);
       Eigen::Map<Eigen::Matrix<float, 3, 3, Eigen::RowMajor>> R(&s.rotation[9 * k]);
       R = (Rz.cast<float>() * R).eval();
@@ -253,17 +253,18 @@ void augment(Sample& s, const AugmentOptions& opts, uint64_t seed) {
   if (opts.depth_noise_sigma > 0) {
     std::normal_distribution<double> g(0.0, opts.depth_noise_sigma);
     for (size_t k = 0; k < N; ++k) {
-      Vec3 p(s.xyz[3 * k], s.xyz[3 * k + 1], s.xyz[3 * k + 2]);
+      Vec3 p = s.xyz[k].cast<double>();
       const double n = p.norm();
       if (n <= 0) continue;
       p += (g(rng) / n) * p;  // along the viewing ray
-      for (int i = 0; i < 3; ++i) s.xyz[3 * k + i] = static_cast<float>(p[i]);
+      s.xyz[k] = p.cast<float>();
     }
   }
   if (opts.jitter_sigma > 0) {
     std::normal_distribution<double> g(0.0, opts.jitter_sigma);
+    float* xyz = s.xyz.data()->data();  // [N, 3] packed
     for (size_t k = 0; k < 3 * N; ++k)
-      s.xyz[k] += static_cast<float>(std::clamp(g(rng), -opts.jitter_clip, opts.jitter_clip));
+      xyz[k] += static_cast<float>(std::clamp(g(rng), -opts.jitter_clip, opts.jitter_clip));
   }
   if (opts.dropout_max > 0) {
     const double frac = uni(rng) * std::min(opts.dropout_max, 0.95);
@@ -273,7 +274,7 @@ void augment(Sample& s, const AugmentOptions& opts, uint64_t seed) {
       std::uniform_int_distribution<size_t> pick(0, kept.size() - 1);
       for (size_t d : dropped) {
         const size_t src = kept[pick(rng)];
-        std::copy_n(&s.xyz[3 * src], 3, &s.xyz[3 * d]);
+        s.xyz[d] = s.xyz[src];
         std::copy_n(&s.centre[3 * src], 3, &s.centre[3 * d]);
         std::copy_n(&s.rotation[9 * src], 9, &s.rotation[9 * d]);
         s.instance[d] = s.instance[src];

@@ -35,7 +35,7 @@ struct InstanceLabel {
 };
 
 struct Sample {
-  std::vector<float> xyz;         ///< [N,3]
+  PointSet xyz;                   ///< the N points (camera frame, metres)
   std::vector<int32_t> instance;  ///< [N]
   std::vector<int32_t> class_id;  ///< [N]
   std::vector<float> centre;      ///< [N,3]

@@ -39,7 +39,7 @@ namespace pprnet::cluster {
 /// rotations (the network's Euler output is); they are not re-projected.
 struct PointPredictions {
   int64_t num_points = 0;             ///< N
-  const float* points = nullptr;      ///< [N, 3] observed points, metres (may be null)
+  const PointSet* points = nullptr;   ///< the N observed points (may be null; unused here)
   const float* centres = nullptr;     ///< [N, 3] predicted object centres, metres
   const float* rotations = nullptr;   ///< [N, 3, 3]: R(r, c) = rotations[9 i + 3 r + c]
   const float* visibility = nullptr;  ///< [N] predicted visibility in [0, 1]

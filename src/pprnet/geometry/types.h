@@ -22,6 +22,16 @@ using Mat3 = Eigen::Matrix3d;
 using Mat4 = Eigen::Matrix4d;
 using Quat = Eigen::Quaterniond;
 
+/// The one point-set type: observed points (metres, the camera frame unless
+/// a name says otherwise), float32 like the network's input. It is passed by
+/// const reference from the depth image to the detections: the cloud
+/// (cloud::PointCloud::points), the network's N points, the scene ICP fits
+/// to and the neighbourhood it crops. Vec3f is three packed floats, so
+/// `points.data()->data()` is an [N, 3] row-major array (the network's
+/// tensor is built on it without a copy).
+using PointSet = std::vector<Vec3f>;
+static_assert(sizeof(Vec3f) == 3 * sizeof(float), "PointSet must be [N, 3] packed floats");
+
 /// A rigid transform: x_parent = R * x_child + t. R is a proper rotation.
 struct Pose {
   Mat3 R = Mat3::Identity();

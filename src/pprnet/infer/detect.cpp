@@ -131,11 +131,9 @@ std::vector<Detection> to_detections(const std::vector<cluster::Instance>& insta
 /// per class; a refined pose replaces the clustered one only when it fits
 /// (fitness, inliers) and passes the free-space check.
 void refine_detections(std::vector<Detection>& dets, const std::vector<ClassInfo>& classes,
-                       const Camera& camera, const PredictOptions& o, const float* xyz,
-                       int64_t nx) {
-  PPRNET_CHECK(xyz != nullptr || nx == 0, "ICP refinement needs the observed points");
+                       const Camera& camera, const PredictOptions& o, const PointSet& scene) {
   std::optional<ObservedDepth> observed;
-  if (o.icp_free_space_check) observed.emplace(camera, xyz, nx);
+  if (o.icp_free_space_check) observed.emplace(camera, scene);
   for (size_t c = 0; c < classes.size(); ++c) {
     std::vector<size_t> which;
     std::vector<Pose> init;
@@ -150,7 +148,7 @@ void refine_detections(std::vector<Detection>& dets, const std::vector<ClassInfo
     const registration::IcpModel& model = built ? *built : *classes[c].icp_model;
     registration::IcpOptions io = o.icp_options;
     io.camera_position = Vec3::Zero();  // camera frame
-    const auto rs = registration::refine_poses(model, xyz, nx, init, io);
+    const auto rs = registration::refine_poses(model, scene, init, io);
     for (size_t k = 0; k < which.size(); ++k) {
       Detection& d = dets[which[k]];
       d.icp_fitness = rs[k].fitness;
@@ -217,7 +215,7 @@ void plan_picks(std::vector<Detection>& dets, const std::vector<ClassInfo>& clas
 
 PredictResult detect_instances(const cluster::PointPredictions& p,
                                const std::vector<ClassInfo>& classes, const Camera& camera,
-                               const PredictOptions& o, const float* icp_xyz, int64_t icp_n) {
+                               const PredictOptions& o, const PointSet* icp_scene) {
   const Stopwatch all;
   o.validate();
   PPRNET_CHECK(!classes.empty(), "detect_instances: no classes given");
@@ -230,9 +228,9 @@ PredictResult detect_instances(const cluster::PointPredictions& p,
   PredictResult res;
   res.camera = camera;
   if (p.points) {
-    res.points.resize(static_cast<size_t>(n));
-    for (int64_t i = 0; i < n; ++i)
-      res.points[i] = Vec3f(p.points[3 * i], p.points[3 * i + 1], p.points[3 * i + 2]);
+    PPRNET_CHECK(static_cast<int64_t>(p.points->size()) == n,
+                 "detect_instances: {} points for {} predictions", p.points->size(), n);
+    res.points = *p.points;
   }
   const cluster::ClusterOptions co = o.cluster_options();
   const std::vector<cluster::ClassSymmetry> syms = cluster_classes(classes, o);
@@ -243,11 +241,11 @@ PredictResult detect_instances(const cluster::PointPredictions& p,
   std::vector<Detection> dets = timed_ms(res.timings.averaging_ms, [&] {
     return to_detections(cluster::average_modes(p, modes, syms, co), classes);
   });
-  if (o.icp && !dets.empty())
-    timed_ms(res.timings.refine_ms, [&] {
-      refine_detections(dets, classes, camera, o, icp_xyz ? icp_xyz : p.points,
-                        icp_xyz ? icp_n : (p.points ? n : 0));
-    });
+  if (o.icp && !dets.empty()) {
+    const PointSet* scene = icp_scene ? icp_scene : p.points;
+    PPRNET_CHECK(scene != nullptr, "ICP refinement needs the observed points");
+    timed_ms(res.timings.refine_ms, [&] { refine_detections(dets, classes, camera, o, *scene); });
+  }
   for (auto& d : dets) d.T_world_obj = camera.T_world_cam * d.T_cam_obj;
   if (o.pick_order && !dets.empty())
     timed_ms(res.timings.pick_ms, [&] { plan_picks(dets, classes, camera, o); });

@@ -199,14 +199,14 @@ struct PredictResult {
 
 /// Per-point predictions → detections (see header comment). `pred.points`
 /// (the N input points) is needed for ICP and copied into the result;
-/// `icp_xyz` (optional, [M,3] camera frame) are the points ICP fits to
-/// instead of pred.points (e.g. the full cloud). Throws pprnet::Error on
+/// `icp_scene` (optional, camera frame) are the points ICP fits to instead
+/// of pred.points (e.g. the full cloud), read in place. Throws pprnet::Error on
 /// invalid options, empty `classes`, a class index outside them, non-finite
 /// values, or ICP requested for a class without a mesh.
 PredictResult detect_instances(const cluster::PointPredictions& pred,
                                const std::vector<ClassInfo>& classes, const Camera& camera,
-                               const PredictOptions& options, const float* icp_xyz = nullptr,
-                               int64_t icp_n = 0);
+                               const PredictOptions& options,
+                               const PointSet* icp_scene = nullptr);
 
 /// Detections as Siléane result entries: R, t (object → world), score,
 /// class, and extra fields class_name, num_points, visibility, R_cam, t_cam

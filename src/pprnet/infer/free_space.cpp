@@ -12,14 +12,13 @@ namespace {
 constexpr float kNone = std::numeric_limits<float>::infinity();
 }
 
-ObservedDepth::ObservedDepth(const Camera& camera, const float* xyz, int64_t n) : camera_(camera) {
+ObservedDepth::ObservedDepth(const Camera& camera, const PointSet& points) : camera_(camera) {
   PPRNET_CHECK(camera.width > 0 && camera.height > 0, "ObservedDepth: camera is {}x{} pixels",
                camera.width, camera.height);
-  PPRNET_CHECK(xyz != nullptr || n == 0, "ObservedDepth: no points given for n = {}", n);
   const int w = camera.width, h = camera.height;
   std::vector<float> z(size_t(w) * size_t(h), kNone);
-  for (int64_t i = 0; i < n; ++i) {
-    const Vec3 p(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]);
+  for (const Vec3f& q : points) {
+    const Vec3 p = q.cast<double>();
     if (!(p.z() > 0) || !p.allFinite()) continue;
     const Vec2 uv = camera.project(p);
     const long c = std::lround(uv.x()), r = std::lround(uv.y());

@@ -35,9 +35,9 @@ namespace pprnet::infer {
 /// image, are ignored), then a 3×3 minimum.
 class ObservedDepth {
  public:
-  /// `xyz`: n camera-frame points, [n, 3] row-major. Throws pprnet::Error
-  /// when the camera has no pixels or xyz is null with n > 0.
-  ObservedDepth(const Camera& camera, const float* xyz, int64_t n);
+  /// `points`: camera frame. Throws pprnet::Error when the camera has no
+  /// pixels.
+  ObservedDepth(const Camera& camera, const PointSet& points);
 
   /// Nearest observed depth within one pixel of the projection (u, v);
   /// +infinity where nothing was observed or (u, v) is outside the image.

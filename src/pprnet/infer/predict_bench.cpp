@@ -130,7 +130,7 @@ PredictBenchReport run_predict_benchmark(const PredictBenchOptions& o) {
     const cloud::Sample s = cloud::make_sample(pc, seg, gt, ds.camera(), so);
     cluster::PointPredictions p;
     p.num_points = static_cast<int64_t>(s.num_points());
-    p.points = s.xyz.data();
+    p.points = &s.xyz;
     p.centres = s.centre.data();
     p.rotations = s.rotation.data();
     p.visibility = s.visibility.data();

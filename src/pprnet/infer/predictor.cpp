@@ -24,7 +24,7 @@ namespace fs = std::filesystem;
 cluster::PointPredictions NetworkPredictions::view() const {
   cluster::PointPredictions p;
   p.num_points = size();
-  p.points = points.data();
+  p.points = &points;
   p.centres = centres.data();
   p.rotations = rotations.data();
   p.visibility = visibility.data();
@@ -118,14 +118,15 @@ const model::NetConfig& Predictor::config() const { return impl_->config; }
 const std::vector<ClassInfo>& Predictor::classes() const { return impl_->classes; }
 const std::string& Predictor::model_path() const { return impl_->path; }
 
-NetworkPredictions Predictor::run_network(const std::vector<float>& xyz) const {
-  const int64_t n = static_cast<int64_t>(xyz.size() / 3);
-  PPRNET_CHECK(n >= 1 && xyz.size() == static_cast<size_t>(3 * n),
-               "run_network: need [N,3] points with N >= 1, got {} floats", xyz.size());
+NetworkPredictions Predictor::run_network(const PointSet& points) const {
+  const int64_t n = static_cast<int64_t>(points.size());
+  PPRNET_CHECK(n >= 1, "run_network: need N >= 1 points, got none");
   NetworkPredictions out;
-  out.points = xyz;
-  torch::Tensor in =
-      torch::from_blob(const_cast<float*>(xyz.data()), {1, n, 3}, torch::kFloat32).clone();
+  out.points = points;
+  // Read in place (PointSet is [N, 3] packed floats); the forward pass does
+  // not write its input.
+  const torch::Tensor in =
+      torch::from_blob(const_cast<float*>(points.data()->data()), {1, n, 3}, torch::kFloat32);
   model::NetOutput o;
   {
     std::lock_guard<std::mutex> lock(impl_->net_mutex);
@@ -174,33 +175,22 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
               dropped, cloud::kMaxPointCoordinate);
   const int64_t n =
       options.num_points > 0 ? options.num_points : static_cast<int64_t>(impl_->config.npoints);
-  std::vector<float> xyz;
-  if (!pc.empty()) {
-    const auto idx = cloud::resample_indices(pc.points, static_cast<size_t>(n),
-                                             cloud::Resample::Random, options.seed);
-    xyz.resize(3 * idx.size());
-    for (size_t k = 0; k < idx.size(); ++k)
-      for (int a = 0; a < 3; ++a) xyz[3 * k + a] = pc.points[idx[k]][a];
-  }
+  PointSet net_points;
+  if (!pc.empty())
+    net_points = cloud::gather(pc.points, cloud::resample_indices(pc.points, static_cast<size_t>(n),
+                                                                  cloud::Resample::Random,
+                                                                  options.seed));
   const double pre_ms = t0.ms();
 
   NetworkPredictions np;
   double net_ms = 0;
-  if (!xyz.empty()) {
+  if (!net_points.empty()) {
     t0.reset();
-    np = run_network(xyz);
+    np = run_network(net_points);
     net_ms = t0.ms();
   }
   // ICP fits to the whole (cropped) cloud, not only the network's N points.
-  std::vector<float> full;
-  if (options.icp) {
-    full.resize(3 * pc.size());
-    for (size_t i = 0; i < pc.size(); ++i)
-      for (int a = 0; a < 3; ++a) full[3 * i + a] = pc.points[i][a];
-  }
-  PredictResult r =
-      detect_instances(np.view(), impl_->classes, camera, options,
-                       options.icp ? full.data() : nullptr, static_cast<int64_t>(pc.size()));
+  PredictResult r = detect_instances(np.view(), impl_->classes, camera, options, &pc.points);
   r.cloud_points = static_cast<int64_t>(pc.size());
   r.dropped_non_finite = static_cast<int64_t>(dropped);
   r.timings.preprocess_ms = pre_ms;

@@ -47,7 +47,7 @@ struct PredictorSetup {
 
 /// Per-point network outputs for N points (camera frame, metres), owned.
 struct NetworkPredictions {
-  std::vector<float> points;      ///< [N,3] the input points
+  PointSet points;                ///< the N input points
   std::vector<float> centres;     ///< [N,3]
   std::vector<float> rotations;   ///< [N,9] row-major
   std::vector<float> visibility;  ///< [N]
@@ -91,9 +91,9 @@ class Predictor {
   PredictResult predict_cloud(cloud::PointCloud cloud, const Camera& camera,
                               const PredictOptions& options) const;
 
-  /// The network alone on the given points (camera frame); `xyz` [N,3]
-  /// with N ≥ 1 (resampled beforehand to the network's npoints).
-  NetworkPredictions run_network(const std::vector<float>& xyz) const;
+  /// The network alone on the given points (camera frame), N ≥ 1
+  /// (resampled beforehand to the network's npoints).
+  NetworkPredictions run_network(const PointSet& points) const;
 
  private:
   struct Impl;

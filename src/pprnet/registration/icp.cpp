@@ -136,7 +136,7 @@ bool correspond(const IcpModel& model, const Vec3& q, bool facing, const Vec3& c
 // All pairs within `gate` (scene points mapped by U = T⁻¹): point-to-plane
 // residual |r| <= gate and distance d <= gate + `slack` (the nearest sample
 // may lie up to about one sample spacing beside the true closest point).
-void collect(const IcpModel& model, const std::vector<Vec3>& scene, const Pose& U, double gate,
+void collect(const IcpModel& model, const PointSet& scene, const Pose& U, double gate,
              double slack, const IcpOptions& o, std::vector<Pair>& pairs) {
   const int64_t n = static_cast<int64_t>(scene.size());
   std::vector<Pair> all(scene.size());
@@ -146,7 +146,7 @@ void collect(const IcpModel& model, const std::vector<Vec3>& scene, const Pose& 
   // share); callers refine several instances in parallel.
   for (int64_t i = 0; i < n; ++i) {
     Pair p;
-    if (correspond(model, U * scene[i], o.camera_facing_only, cam, p) && std::abs(p.r) <= gate &&
+    if (correspond(model, U * scene[i].cast<double>(), o.camera_facing_only, cam, p) && std::abs(p.r) <= gate &&
         p.d <= gate + slack) {
       all[i] = p;
       ok[i] = 1;
@@ -159,7 +159,7 @@ void collect(const IcpModel& model, const std::vector<Vec3>& scene, const Pose& 
 
 }  // namespace
 
-IcpResult refine_pose(const IcpModel& model, const std::vector<Vec3>& scene, const Pose& T0,
+IcpResult refine_pose(const IcpModel& model, const PointSet& scene, const Pose& T0,
                       const IcpOptions& o) {
   check_options(o);
   PPRNET_CHECK(is_rotation(T0.R, 1e-4) && T0.t.allFinite(),
@@ -235,11 +235,10 @@ IcpResult refine_pose(const IcpModel& model, const std::vector<Vec3>& scene, con
   return res;
 }
 
-std::vector<IcpResult> refine_poses(const IcpModel& model, const float* xyz, int64_t n,
+std::vector<IcpResult> refine_poses(const IcpModel& model, const PointSet& all,
                                     const std::vector<Pose>& poses, const IcpOptions& o,
                                     double crop_radius) {
   check_options(o);
-  PPRNET_CHECK(n >= 0 && (n == 0 || xyz), "refine_poses: null points or negative count {}", n);
   for (size_t k = 0; k < poses.size(); ++k)
     PPRNET_CHECK(is_rotation(poses[k].R, 1e-4) && poses[k].t.allFinite(),
                  "refine_poses: initial pose {} is not a rigid transform", k);
@@ -248,11 +247,11 @@ std::vector<IcpResult> refine_poses(const IcpModel& model, const float* xyz, int
   parallel_for(
       static_cast<int64_t>(poses.size()),
       [&](int64_t k) {
-        std::vector<Vec3> scene = crop_sphere(xyz, n, poses[k].t, radius);
+        PointSet scene = crop_sphere(all, poses[k].t, radius);
         if (o.max_points > 0 && static_cast<int64_t>(scene.size()) > o.max_points) {
           const double step =
               static_cast<double>(scene.size()) / static_cast<double>(o.max_points);
-          std::vector<Vec3> thin;
+          PointSet thin;
           thin.reserve(static_cast<size_t>(o.max_points));
           for (int64_t i = 0; i < o.max_points; ++i)
             thin.push_back(scene[static_cast<size_t>(static_cast<double>(i) * step)]);
@@ -264,15 +263,14 @@ std::vector<IcpResult> refine_poses(const IcpModel& model, const float* xyz, int
   return out;
 }
 
-std::vector<Vec3> crop_sphere(const float* xyz, int64_t n, const Vec3& centre, double radius) {
-  PPRNET_CHECK(n >= 0 && (n == 0 || xyz), "crop_sphere: null points or negative count {}", n);
+PointSet crop_sphere(const PointSet& scene, const Vec3& centre, double radius) {
   PPRNET_CHECK(radius > 0 && centre.allFinite(), "crop_sphere: radius must be > 0 m, got {}",
                radius);
-  std::vector<Vec3> out;
+  PointSet out;
   const double r2 = radius * radius;
-  for (int64_t i = 0; i < n; ++i) {
-    const Vec3 p(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]);
-    if (p.allFinite() && (p - centre).squaredNorm() <= r2) out.push_back(p);
+  for (const Vec3f& q : scene) {
+    const Vec3 p = q.cast<double>();
+    if (p.allFinite() && (p - centre).squaredNorm() <= r2) out.push_back(q);
   }
   return out;
 }

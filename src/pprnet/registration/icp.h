@@ -120,20 +120,20 @@ struct IcpResult {
 /// metres). Empty scene or too few pairs: the initial pose is returned with
 /// converged = false. Throws pprnet::Error on invalid options (naming the
 /// field), a non-finite scene point (naming its index) or a non-rotation R.
-IcpResult refine_pose(const IcpModel& model, const std::vector<Vec3>& scene,
+IcpResult refine_pose(const IcpModel& model, const PointSet& scene,
                       const Pose& T_scene_obj, const IcpOptions& options = {});
 
 /// Refines several poses of one object type against one scene cloud
-/// ([N, 3] float, row-major, metres), each against the points within
+/// (metres), each against the points within
 /// `crop_radius` of its translation (default when <= 0: 1.2 × model.radius()).
 /// Instances run in parallel (OpenMP); result k belongs to initial_poses[k].
 /// Throws like refine_pose (before any work starts).
-std::vector<IcpResult> refine_poses(const IcpModel& model, const float* xyz, int64_t n,
+std::vector<IcpResult> refine_poses(const IcpModel& model, const PointSet& scene,
                                     const std::vector<Pose>& initial_poses,
                                     const IcpOptions& options = {}, double crop_radius = 0);
 
-/// Scene points within `radius` of `centre` from an [N, 3] float array
-/// (row-major, metres): the neighbourhood an instance is refined against.
-std::vector<Vec3> crop_sphere(const float* xyz, int64_t n, const Vec3& centre, double radius);
+/// The points of `scene` within `radius` of `centre` (non-finite ones
+/// skipped): the neighbourhood an instance is refined against.
+PointSet crop_sphere(const PointSet& scene, const Vec3& centre, double radius);
 
 }  // namespace pprnet::registration

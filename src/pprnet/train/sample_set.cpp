@@ -150,7 +150,7 @@ cloud::Sample subsample(const cloud::Sample& s, size_t n, uint64_t seed) {
   const auto idx = cloud::resample_indices(dummy, n, cloud::Resample::Random, seed);
   cloud::Sample o;
   o.instances = s.instances;
-  o.xyz.resize(3 * n);
+  o.xyz.resize(n);
   o.centre.resize(3 * n);
   o.rotation.resize(9 * n);
   o.instance.resize(n);
@@ -158,7 +158,7 @@ cloud::Sample subsample(const cloud::Sample& s, size_t n, uint64_t seed) {
   o.visibility.resize(n);
   for (size_t k = 0; k < n; ++k) {
     const size_t i = static_cast<size_t>(idx[k]);
-    std::copy_n(&s.xyz[3 * i], 3, &o.xyz[3 * k]);
+    o.xyz[k] = s.xyz[i];
     std::copy_n(&s.centre[3 * i], 3, &o.centre[3 * k]);
     std::copy_n(&s.rotation[9 * i], 9, &o.rotation[9 * k]);
     o.instance[k] = s.instance[i];

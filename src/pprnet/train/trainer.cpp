@@ -76,7 +76,7 @@ Batch make_batch(const std::vector<cloud::Sample>& samples) {
   for (int64_t i = 0; i < B; ++i) {
     const auto& s = samples[i];
     PPRNET_CHECK(static_cast<int64_t>(s.num_points()) == N, "samples of one batch differ in size");
-    std::copy(s.xyz.begin(), s.xyz.end(), b.xyz[i].data_ptr<float>());
+    std::copy_n(s.xyz.data()->data(), 3 * s.xyz.size(), b.xyz[i].data_ptr<float>());
     std::copy(s.centre.begin(), s.centre.end(), b.centres[i].data_ptr<float>());
     std::copy(s.rotation.begin(), s.rotation.end(), b.rotations[i].data_ptr<float>());
     std::copy(s.visibility.begin(), s.visibility.end(), b.visibility[i].data_ptr<float>());
