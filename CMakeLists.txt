@@ -73,7 +73,7 @@ file(GLOB PPRNET_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/pprnet
 # The commands that need LibTorch (the network), left out of a torch-free
 # build; files are named after their commands (cmd_bench_net.cpp: `pprnet
 # bench net`).
-set(PPRNET_TORCH_COMMANDS bench_net bench_predict bench_train benchmark fit predict serve train)
+set(PPRNET_TORCH_COMMANDS bench_net bench_predict bench_train benchmark fit model predict serve train)
 if(NOT PPRNET_WITH_TORCH)
   foreach(c ${PPRNET_TORCH_COMMANDS})
     list(REMOVE_ITEM PPRNET_CLI_SOURCES ${PROJECT_SOURCE_DIR}/apps/pprnet/cmd_${c}.cpp)

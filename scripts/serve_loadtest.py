@@ -50,20 +50,25 @@ def request(host, port, method, path, body=None, headers=None, timeout=60):
         c.close()
 
 
-def depth_body(dataset):
+def empty_bin_of(dataset):
+    """The empty-bin capture of the dataset's first depth image's cycle, or None."""
+    names = sorted(os.listdir(os.path.join(dataset, "depth")))
+    cycle = os.path.splitext(names[0])[0].rsplit("_", 1)[0]
+    for cand in (cycle + ".PNG", cycle + ".png"):
+        p = os.path.join(dataset, "empty", cand)
+        if os.path.exists(p):
+            return p
+    return None
+
+
+def depth_body(dataset, with_empty_bin=True):
     names = sorted(os.listdir(os.path.join(dataset, "depth")))
     depth = open(os.path.join(dataset, "depth", names[0]), "rb").read()
     cam = open(os.path.join(dataset, "camera_params.txt")).read()
     body = {"depth_png_base64": base64.b64encode(depth).decode(), "camera_params": cam}
-    stem = os.path.splitext(names[0])[0]
-    empty_dir = os.path.join(dataset, "empty")
-    if os.path.isdir(empty_dir):
-        cycle = stem.rsplit("_", 1)[0]
-        for cand in (cycle + ".PNG", cycle + ".png"):
-            p = os.path.join(empty_dir, cand)
-            if os.path.exists(p):
-                body["empty_bin_png_base64"] = base64.b64encode(open(p, "rb").read()).decode()
-                break
+    p = empty_bin_of(dataset) if with_empty_bin else None
+    if p:
+        body["empty_bin_png_base64"] = base64.b64encode(open(p, "rb").read()).decode()
     return json.dumps(body).encode()
 
 
@@ -148,6 +153,9 @@ def main():
     ap.add_argument("--requests", type=int, default=1000, help="requests per level (<= 5000)")
     ap.add_argument("--points", type=int, default=20000, help="points of a synthetic request")
     ap.add_argument("--server-args", default="", help="extra arguments of pprnet serve")
+    ap.add_argument("--empty-bin-at-start", action="store_true",
+                    help="with --dataset: give the empty-bin capture to the server at start-up "
+                         "(--empty-bin, a robot cell's set-up) instead of in every request")
     ap.add_argument("--token-file")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     a = ap.parse_args()
@@ -163,6 +171,8 @@ def main():
         host, port, pid = u.hostname, u.port or 80, a.pid
     else:
         cmd = [a.bin, "serve", "--model", a.model, "--port", "0"] + a.server_args.split()
+        if a.dataset and a.empty_bin_at_start and empty_bin_of(a.dataset):
+            cmd += ["--empty-bin", empty_bin_of(a.dataset)]
         if a.token_file:
             cmd += ["--token-file", a.token_file]
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
@@ -177,7 +187,7 @@ def main():
     headers = {"Content-Type": "application/json"}
     if a.token_file:
         headers["Authorization"] = "Bearer " + open(a.token_file).readline().strip()
-    body = depth_body(a.dataset) if a.dataset else points_body(a.points)
+    body = depth_body(a.dataset, not a.empty_bin_at_start) if a.dataset else points_body(a.points)
     try:
         for _ in range(50):
             try:

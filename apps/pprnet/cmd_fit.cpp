@@ -535,10 +535,12 @@ void Fit::stage_tune() {
 void Fit::stage_eval() {
   const pprnet::Stopwatch t;
   fs::create_directories(out_);
-  // The model: the checkpoint that scored best on validation.
-  fs::copy_file(work_ / "best-ap.ckpt", out_ / "model.ckpt.tmp",
-                fs::copy_options::overwrite_existing);
-  fs::rename(out_ / "model.ckpt.tmp", out_ / "model.ckpt");
+  // The model: the checkpoint that scored best on validation, without its
+  // optimiser state (`pprnet model export`: a third of the size; the work
+  // folder keeps the resumable one).
+  child("exporting the model", "export",
+        {"model", "export", (work_ / "best-ap.ckpt").string(), "--out",
+         (out_ / "model.ckpt").string(), "--force"});
   const json& inf = st_["inference"];
   pprnet::io::write_json_file(
       (out_ / "inference.json").string(),

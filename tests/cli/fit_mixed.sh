@@ -35,4 +35,10 @@ grep -q '"num_classes": 2' "$T/model/fit.json" || fail "test evaluation was not 
 "$EXE" predict --model "$T/model/model.ckpt" --dataset "$T/work/test" --out "$T/pred" \
   > /dev/null 2> "$T/err2" || fail "predict failed: $(tail -3 "$T/err2")"
 cat "$T"/pred/*.json | grep -q '"class_name"' || fail "results without class names"
+# The shipped file is weights only (a third of the size); the work folder
+# keeps the resumable checkpoint.
+"$EXE" model info --json "$T/model/model.ckpt" > "$T/info.json" || fail "model info failed"
+grep -q '"optimizer": false' "$T/info.json" || fail "model.ckpt still carries the optimiser state"
+"$EXE" model info --json "$T/work/best-ap.ckpt" | grep -q '"optimizer": true' \
+  || fail "the work folder lost its resumable checkpoint"
 echo "fit_mixed: ok"

@@ -103,6 +103,40 @@ TEST_F(CheckpointTest, OptimiserStateAndStepResume) {
               HasSubstr("optimiser"));
 }
 
+TEST_F(CheckpointTest, ExportWeightsDropsTheOptimiserAndKeepsTheModel) {
+  torch::manual_seed(3);
+  PPRNet net(tiny_config(2));
+  torch::optim::Adam opt(net->parameters(), torch::optim::AdamOptions(1e-3));
+  train_step(net, opt);
+  const std::string full = path("full.ckpt"), slim = path("slim.ckpt");
+  save_checkpoint(full, net, &opt, 11, {{"classes", {"a", "b"}}});
+  export_weights(full, slim);
+  // Adam's two moments per weight are most of a training checkpoint.
+  EXPECT_LT(fs::file_size(slim), fs::file_size(full) / 2);
+  LoadedModel m = load_model(slim);
+  EXPECT_FALSE(m.has_optimizer);
+  EXPECT_EQ(m.step, 11);
+  EXPECT_EQ(m.meta["classes"], nlohmann::json({"a", "b"}));
+  EXPECT_EQ(m.meta["weights_only"], true);
+  net->eval();
+  m.net->eval();
+  {
+    torch::NoGradGuard ng;
+    const auto x = random_cloud(1, 64, 4);
+    EXPECT_TRUE(torch::equal(net->forward(x).centres, m.net->forward(x).centres));
+  }
+  // In place, and a second export of an exported file, both work.
+  export_weights(slim, slim);
+  EXPECT_FALSE(load_model(slim).has_optimizer);
+  // It cannot resume a training; a missing or corrupt input is named.
+  PPRNet net2(tiny_config(2));
+  torch::optim::Adam opt2(net2->parameters(), torch::optim::AdamOptions(1e-3));
+  EXPECT_THAT(error_of([&] { load_checkpoint(slim, net2, &opt2); }), HasSubstr("optimiser"));
+  EXPECT_THAT(error_of([&] { export_weights(path("none.ckpt"), path("x.ckpt")); }),
+              HasSubstr("none.ckpt"));
+  EXPECT_FALSE(fs::exists(path("x.ckpt")));
+}
+
 TEST_F(CheckpointTest, ConfigMismatchIsNamed) {
   PPRNet net(tiny_config(1));
   save_checkpoint(path("c.ckpt"), net);

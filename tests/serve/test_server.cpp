@@ -233,6 +233,51 @@ TEST_F(ServerTest, DepthRequestsCropWithTheEmptyBinOrABox) {
   EXPECT_EQ(r->status, 400) << r->body;
 }
 
+TEST_F(ServerTest, TheStartUpEmptyBinIsDecodedOncePerCamera) {
+  const Camera cam = test_camera();
+  DepthImage floor(cam.width, cam.height, 1, 1.4f);
+  const fs::path p =
+      fs::temp_directory_path() / ("pprnet_serve_cache_" + std::to_string(::getpid()) + ".png");
+  io::write_png16(p.string(), io::encode_depth_image(floor, cam.clip_start, cam.clip_end));
+  std::ifstream in(p, std::ios::binary);
+  const std::string empty((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  fs::remove(p);
+  infer::PredictOptions o;
+  o.pick_order = false;
+  CropDefaults plain;
+  plain.empty_bin_png = empty;  // no cache: the reference is made per request
+  CropDefaults cached = plain;
+  cached.cache = std::make_shared<EmptyBinCache>();
+  const json req = {{"depth_png_base64", base64_encode(depth_png_bytes(cam))},
+                    {"camera_params", io::camera_params_to_string(cam)}};
+  const Reply a = handle_predict_json(*predictor_, o, req.dump(), plain);
+  ASSERT_EQ(a.status, 200) << a.body.dump();
+  for (int k = 0; k < 3; ++k) {
+    const Reply b = handle_predict_json(*predictor_, o, req.dump(), cached);
+    ASSERT_EQ(b.status, 200) << b.body.dump();
+    EXPECT_EQ(b.body.at("cloud_points"), 20 * 15);
+    EXPECT_EQ(b.body.at("detections"), a.body.at("detections"));  // the same crop
+  }
+  EXPECT_EQ(cached.cache->builds(), 1);
+  // A request's own empty bin does not touch the cache; another camera
+  // replaces the entry (and is cropped with its own reference).
+  json own = req;
+  own["empty_bin_png_base64"] = base64_encode(empty);
+  EXPECT_EQ(handle_predict_json(*predictor_, o, own.dump(), cached).status, 200);
+  EXPECT_EQ(cached.cache->builds(), 1);
+  Camera other = cam;
+  other.fu = other.fv = 120;
+  json moved = req;
+  moved["camera_params"] = io::camera_params_to_string(other);
+  const Reply c = handle_predict_json(*predictor_, o, moved.dump(), cached);
+  ASSERT_EQ(c.status, 200) << c.body.dump();
+  EXPECT_EQ(cached.cache->builds(), 2);
+  EXPECT_EQ(c.body.at("cloud_points"), 20 * 15);
+  // Back to the first camera: one entry, so its reference is made again.
+  EXPECT_EQ(handle_predict_json(*predictor_, o, req.dump(), cached).status, 200);
+  EXPECT_EQ(cached.cache->builds(), 3);
+}
+
 TEST_F(ServerTest, BadRequestsGet4xxWithAnError) {
   auto expect_error = [](const httplib::Result& r, int status, const std::string& needle) {
     ASSERT_TRUE(r);

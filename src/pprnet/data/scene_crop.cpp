@@ -118,18 +118,25 @@ SceneInput load_scene_input(const std::string& depth_png, const std::string& cam
 }
 
 SceneInput scene_input_from_memory(std::string_view depth_png, const Camera& camera,
-                                   const CropSpec& spec, std::string_view empty_bin_png) {
+                                   const CropSpec& spec,
+                                   std::shared_ptr<const cloud::EmptyBin> reference) {
   PPRNET_CHECK(!depth_png.empty(), "the depth PNG is empty");
   SceneInput in;
   in.camera = camera;
   const Image16 raw = io::decode_png16(depth_png, "the depth PNG", camera.width, camera.height);
   in.depth = io::decode_depth_image(raw, camera.clip_start, camera.clip_end);
+  in.crop = make_scene_crop(spec, std::move(reference), Image16{});
+  return in;
+}
+
+SceneInput scene_input_from_memory(std::string_view depth_png, const Camera& camera,
+                                   const CropSpec& spec, std::string_view empty_bin_png) {
+  PPRNET_CHECK(!depth_png.empty(), "the depth PNG is empty");
   std::shared_ptr<const cloud::EmptyBin> ref;
   if (spec.kind == cloud::CropKind::EmptyBin && !empty_bin_png.empty())
     ref = std::make_shared<const cloud::EmptyBin>(empty_bin_from_png(
         empty_bin_png, "the empty-bin PNG", camera, spec.reference_median_radius));
-  in.crop = make_scene_crop(spec, std::move(ref), Image16{});
-  return in;
+  return scene_input_from_memory(depth_png, camera, spec, std::move(ref));
 }
 
 SceneCropper::SceneCropper(const SileaneDataset& ds, CropSpec spec) : ds_(ds), spec_(std::move(spec)) {

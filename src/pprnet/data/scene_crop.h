@@ -78,6 +78,11 @@ SceneInput load_scene_input(const std::string& depth_png, const std::string& cam
 /// "the depth PNG" and "the empty-bin PNG".
 SceneInput scene_input_from_memory(std::string_view depth_png, const Camera& camera,
                                    const CropSpec& spec, std::string_view empty_bin_png = {});
+/// The same with the empty-bin reference already made (a service's start-up
+/// capture, made once per camera: serve::EmptyBinCache).
+SceneInput scene_input_from_memory(std::string_view depth_png, const Camera& camera,
+                                   const CropSpec& spec,
+                                   std::shared_ptr<const cloud::EmptyBin> reference);
 
 class SceneCropper {
  public:

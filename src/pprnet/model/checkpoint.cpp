@@ -192,6 +192,13 @@ void save_checkpoint(const std::string& path, PPRNet& net, const torch::optim::O
   io::write_file_atomic(path, bytes);
 }
 
+void export_weights(const std::string& in, const std::string& out) {
+  LoadedModel m = load_model(in);
+  nlohmann::json meta = m.meta.is_object() ? m.meta : nlohmann::json::object();
+  meta["weights_only"] = true;
+  save_checkpoint(out, m.net, nullptr, m.step, meta);
+}
+
 std::vector<std::string> init_matching_weights(const std::string& path, PPRNet& net) {
   PPRNET_CHECK(!net.is_empty(), "init_matching_weights {}: the network is empty", path);
   torch::serialize::InputArchive ar;

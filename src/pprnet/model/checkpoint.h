@@ -61,6 +61,14 @@ int64_t load_checkpoint(const std::string& path, PPRNet& net,
 /// num_classes (naming the fields). Returns the names left fresh.
 std::vector<std::string> init_matching_weights(const std::string& path, PPRNet& net);
 
+/// Writes the network of checkpoint `in` without its optimiser state to
+/// `out` (atomically; `out` may equal `in`): a model to ship or deploy,
+/// about a third of a training checkpoint's size (Adam keeps two moments
+/// per weight). Step and meta are kept; meta gains "weights_only": true.
+/// Such a file predicts, evaluates and starts a training (--init-from) but
+/// cannot --resume one. Throws pprnet::Error naming the file.
+void export_weights(const std::string& in, const std::string& out);
+
 /// Only the saved config (cheap: no weights are copied).
 NetConfig read_checkpoint_config(const std::string& path);
 

@@ -103,6 +103,7 @@ infer::PredictOptions apply_options(infer::PredictOptions o, const json& j) {
 struct RequestCrop {
   cloud::CropKind kind = cloud::CropKind::None;
   std::string empty_bin_png;  ///< bytes
+  bool server_empty_bin = false;  ///< empty_bin_png is the server's start-up capture
   Eigen::AlignedBox3d box;
 };
 
@@ -111,6 +112,7 @@ RequestCrop resolve_crop(const CropDefaults& d, const std::string& crop_name,
                          const std::optional<Eigen::AlignedBox3d>& request_box) {
   RequestCrop r;
   r.empty_bin_png = !request_empty_bin.empty() ? request_empty_bin : d.empty_bin_png;
+  r.server_empty_bin = request_empty_bin.empty() && !d.empty_bin_png.empty();
   const auto box = request_box ? request_box : d.bin_box;
   if (box) r.box = *box;
   if (!crop_name.empty()) {
@@ -151,7 +153,12 @@ Reply run_depth(const infer::Predictor& p, const infer::PredictOptions& o,
   spec.reference_margin = d.margin;
   spec.reference_sigmas = d.sigmas;
   spec.reference_median_radius = d.median_radius;
-  const data::SceneInput in = data::scene_input_from_memory(png, cam, spec, rc.empty_bin_png);
+  const bool cached =
+      rc.kind == cloud::CropKind::EmptyBin && rc.server_empty_bin && d.cache != nullptr;
+  const data::SceneInput in =
+      cached ? data::scene_input_from_memory(png, cam, spec,
+                                             d.cache->get(rc.empty_bin_png, cam, d.median_radius))
+             : data::scene_input_from_memory(png, cam, spec, rc.empty_bin_png);
   const infer::PredictResult r =
       p.predict_depth(in.depth, in.camera, o, in.crop.options, in.crop.segmentation());
   json body = infer::result_to_json(r);
@@ -644,6 +651,24 @@ void PredictServer::Impl::on_predict(const httplib::Request& req, httplib::Respo
   send_reply(res, r);
 }
 
+std::shared_ptr<const cloud::EmptyBin> EmptyBinCache::get(const std::string& png,
+                                                          const Camera& camera,
+                                                          int median_radius) {
+  const std::string key = io::camera_to_json(camera).dump() + "|" + std::to_string(median_radius);
+  std::lock_guard<std::mutex> lock(m_);
+  if (value_ && key == key_) return value_;
+  value_ = std::make_shared<const cloud::EmptyBin>(
+      data::empty_bin_from_png(png, "the empty-bin PNG", camera, median_radius));
+  key_ = key;
+  ++builds_;
+  return value_;
+}
+
+int EmptyBinCache::builds() const {
+  std::lock_guard<std::mutex> lock(m_);
+  return builds_;
+}
+
 PredictServer::PredictServer(const infer::Predictor& predictor, ServerOptions o)
     : impl_(std::make_unique<Impl>()) {
   PPRNET_CHECK(o.threads >= 1, "ServerOptions.threads must be >= 1, got {}", o.threads);
@@ -657,6 +682,7 @@ PredictServer::PredictServer(const infer::Predictor& predictor, ServerOptions o)
                "ServerOptions: timeouts must be > 0");
   PPRNET_CHECK(o.limits.max_image_pixels >= 1, "ServerOptions.limits.max_image_pixels must be >= 1");
   o.predict.validate();
+  if (!o.crop.empty_bin_png.empty() && !o.crop.cache) o.crop.cache = std::make_shared<EmptyBinCache>();
   Impl& m = *impl_;
   m.predictor = &predictor;
   m.discard_cap = std::max<size_t>(o.max_body_bytes * 2, size_t{256} << 20);

@@ -53,17 +53,41 @@
 // request already read and returns.
 #pragma once
 
+#include "pprnet/cloud/point_cloud.h"
 #include "pprnet/infer/predictor.h"
 
 #include <nlohmann/json.hpp>
 
 #include <cstddef>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <utility>
 
 namespace pprnet::serve {
+
+/// The empty-bin reference of the server's start-up capture, made once per
+/// camera and reused by every request that crops with it (decoding the PNG
+/// and its median filter per request cost more than the crop). One entry:
+/// a robot cell has one camera; a request with another camera replaces it.
+/// Thread-safe.
+class EmptyBinCache {
+ public:
+  /// The reference of `png` (the server's capture, the same bytes every
+  /// call) for `camera`; built on a miss. Throws like
+  /// data::empty_bin_from_png.
+  std::shared_ptr<const cloud::EmptyBin> get(const std::string& png, const Camera& camera,
+                                             int median_radius);
+  /// References built so far (misses).
+  int builds() const;
+
+ private:
+  mutable std::mutex m_;
+  std::string key_;
+  std::shared_ptr<const cloud::EmptyBin> value_;
+  int builds_ = 0;
+};
 
 /// The server's bin removal (see the header comment).
 struct CropDefaults {
@@ -72,6 +96,9 @@ struct CropDefaults {
   double margin = cloud::CropOptions{}.reference_margin;  ///< least empty-bin margin, metres
   double sigmas = 2.0;  ///< margin = max(least, this × the capture's measured noise)
   int median_radius = 2;                                   ///< cloud::empty_bin_reference
+  /// Where the reference of empty_bin_png is kept between requests (shared
+  /// by copies); null: made per request. PredictServer sets one.
+  std::shared_ptr<EmptyBinCache> cache;
 };
 
 /// Per-request limits of the handlers (checked before anything is decoded).
