@@ -60,7 +60,7 @@ if(PPRNET_WITH_TORCH)
   pprnet_module(infer  DEPS pprnet_core pprnet_geometry pprnet_io pprnet_cloud pprnet_cluster
                 pprnet_data pprnet_draw pprnet_grasp pprnet_model pprnet_registration pprnet_render
                 pprnet_torch)
-  pprnet_module(serve  DEPS pprnet_core pprnet_io pprnet_data pprnet_infer pprnet_httplib)
+  pprnet_module(serve  DEPS pprnet_core pprnet_io pprnet_cloud pprnet_data pprnet_infer pprnet_httplib)
   pprnet_module(benchmark DEPS pprnet_core pprnet_io pprnet_data pprnet_eval pprnet_infer
                 pprnet_baseline)
 endif()
