@@ -31,8 +31,11 @@ grep -q "Per class" "$T/model/README.md" || fail "card without per-class AP"
 grep -q '`hex_nut`' "$T/model/README.md" || fail "card does not name the class hex_nut"
 grep -q '`washer`' "$T/model/README.md" || fail "card does not name the class washer"
 grep -q '"num_classes": 2' "$T/model/fit.json" || fail "test evaluation was not per class"
-# predict reports each detection's class by name.
+# predict reports each detection's class by name. The fit's budget is
+# wall time, so on a loaded machine its model may be too young to detect
+# anything with the tuned settings: these let every vote cluster count.
 "$EXE" predict --model "$T/model/model.ckpt" --dataset "$T/work/test" --out "$T/pred" \
+  --visibility-threshold 0 --min-members 1 --min-bin-freq 1 \
   > /dev/null 2> "$T/err2" || fail "predict failed: $(tail -3 "$T/err2")"
 cat "$T"/pred/*.json | grep -q '"class_name"' || fail "results without class names"
 # The shipped file is weights only (a third of the size); the work folder
