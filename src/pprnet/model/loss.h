@@ -46,7 +46,9 @@ struct LossOptions {
   /// three-part bin (hex nut, brick, washer) a nut is 2 % of the points, a
   /// brick 86 %, so with α = 0 the nut barely enters the loss. α = 1 weighs
   /// every class present equally; α = 0.5 halves the imbalance in log terms.
-  /// Without effect for one class.
+  /// Without effect for one class. Measured on that bin, equal time from
+  /// the same start: no gain (validation AP 0.337 at α = 0, 0.328 at α = 1;
+  /// docs/training.md), hence the default 0.
   double class_balance = 0.0;
   RotationNorm rotation_norm = RotationNorm::L1;
   double frobenius_eps = 1e-12;  ///< inside the sqrt (finite gradient at 0)
