@@ -33,11 +33,13 @@ grep -q '`washer`' "$T/model/README.md" || fail "card does not name the class wa
 grep -q '"num_classes": 2' "$T/model/fit.json" || fail "test evaluation was not per class"
 # predict reports each detection's class by name. The fit's budget is
 # wall time, so on a loaded machine its model may be too young to detect
-# anything with the tuned settings: these let every vote cluster count.
+# anything with the default settings (its visibility output can even be
+# negative): these let every vote cluster count.
 "$EXE" predict --model "$T/model/model.ckpt" --dataset "$T/work/test" --out "$T/pred" \
-  --visibility-threshold 0 --min-members 1 --min-bin-freq 1 \
+  --visibility-threshold=-1e9 --min-members 1 --min-bin-freq 1 \
   > /dev/null 2> "$T/err2" || fail "predict failed: $(tail -3 "$T/err2")"
-cat "$T"/pred/*.json | grep -q '"class_name"' || fail "results without class names"
+cat "$T"/pred/*.json | grep -q '"class_name"' \
+  || fail "results without class names: $(tail -3 "$T/err2"; head -c 300 "$T"/pred/*.json)"
 # The shipped file is weights only (a third of the size); the work folder
 # keeps the resumable checkpoint.
 "$EXE" model info --json "$T/model/model.ckpt" > "$T/info.json" || fail "model info failed"
