@@ -38,7 +38,10 @@ grep -q '"num_classes": 2' "$T/model/fit.json" || fail "test evaluation was not 
 "$EXE" predict --model "$T/model/model.ckpt" --dataset "$T/work/test" --out "$T/pred" \
   --visibility-threshold=-1e9 --min-members 1 --min-bin-freq 1 \
   > /dev/null 2> "$T/err2" || fail "predict failed: $(tail -3 "$T/err2")"
-cat "$T"/pred/*.json | grep -q '"class_name"' \
+# (grep on the files, not `cat | grep -q`: grep -q stops at the first match
+# and under pipefail cat's SIGPIPE failed the check when the results were
+# long — the flake of the fresh-clone CI.)
+grep -q '"class_name"' "$T"/pred/*.json \
   || fail "results without class names: $(tail -3 "$T/err2"; head -c 300 "$T"/pred/*.json)"
 # The shipped file is weights only (a third of the size); the work folder
 # keeps the resumable checkpoint.
