@@ -29,6 +29,7 @@
 #include "pprnet/core/stopwatch.h"
 #include "pprnet/io/json_io.h"
 #include "pprnet/draw/curve_plot.h"
+#include "pprnet/model/net_config.h"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -65,6 +66,7 @@ struct Args {
   double lr = 1e-3;
   double round_minutes = 10;
   double class_balance = 0;  ///< train --class-balance (a mixed bin's small parts)
+  std::string rotation;      ///< train --rotation ("" = the preset's, Euler angles)
   bool restart = false;
   bool no_icp = false;
   std::string command;  ///< the options as given (the card's "Reproduce")
@@ -173,6 +175,7 @@ json Fit::config() const {
           {"lr", a_.lr},                {"hours", a_.hours}};
   // Only when set, so that fits started before the option existed resume.
   if (a_.class_balance > 0) c["class_balance"] = a_.class_balance;
+  if (!a_.rotation.empty()) c["rotation"] = a_.rotation;
   return c;
 }
 
@@ -433,6 +436,7 @@ void Fit::stage_train() {
                                  "--seed", std::to_string(a_.seed)};
       if (a_.class_balance > 0)
         x.insert(x.end(), {"--class-balance", fmt::format("{}", a_.class_balance)});
+      if (!a_.rotation.empty()) x.insert(x.end(), {"--rotation", a_.rotation});
       if (resume) x.push_back("--resume");
       else {
         x.insert(x.end(), {"--preset", a_.preset});
@@ -674,7 +678,9 @@ void Fit::stage_card() {
       a_.seed + 2, a_.physics, a_.preset, a_.batch, a_.lr, st_.value("decay_epochs", 0),
       (a_.init_from.empty() ? "" : fmt::format(", started from `{}`", a_.init_from)) +
           (a_.class_balance > 0 ? fmt::format(", class balance α = {}", a_.class_balance)
-                                : std::string()));
+                                : std::string()) +
+          (a_.rotation.empty() ? std::string()
+                               : fmt::format(", rotation output `{}`", a_.rotation)));
   md += fmt::format("\nReproduce: `pprnet fit {}`\n", st_.value("command", std::string()));
   pprnet::io::write_file_atomic((out_ / "README.md").string(), md);
   json summary = st_;
@@ -756,6 +762,9 @@ void setup(CLI::App& root) {
                   "count)^α (0 = the paper)")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
+  cmd->add_option("--rotation", a->rotation,
+                  "train --rotation: the rotation head's output (euler = the paper's, 6d, quat)")
+      ->check(CLI::IsMember(pprnet::model::rotation_output_names()));
   cmd->add_option("--ranks", a->ranks, "Training processes (0: one per core, at most 2)")
       ->check(CLI::Range(0, 64));
   cmd->add_option("--round-minutes", a->round_minutes,

@@ -1,6 +1,7 @@
 // pprnet train — train PPR-Net on a Siléane-layout dataset (src/pprnet/train/trainer.h).
 #include "command.h"
 #include "pprnet/core/progress.h"
+#include "pprnet/model/net_config.h"
 #include "pprnet/train/trainer.h"
 
 #include <fmt/format.h>
@@ -21,6 +22,10 @@ void setup(CLI::App& root) {
                   "Network preset (default fast; with --resume the checkpoint's, and another "
                   "one is refused)")
       ->check(CLI::IsMember({"fast", "paper"}));
+  cmd->add_option("--rotation", o->rotation_output,
+                  "Rotation output of a new network: euler (the paper's, default), 6d or quat "
+                  "(docs/model.md, the ablation)")
+      ->check(CLI::IsMember(pprnet::model::rotation_output_names()));
   cmd->add_option("--epochs", o->epochs, "Epochs")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();

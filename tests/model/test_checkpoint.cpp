@@ -46,7 +46,7 @@ void train_step(PPRNet& net, torch::optim::Optimizer& opt) {
   net->train();
   opt.zero_grad();
   const auto o = net->forward(random_cloud(2, 64, 3));
-  const auto l = o.centres.square().sum() + o.visibility.square().sum() + o.euler.sum();
+  const auto l = o.centres.square().sum() + o.visibility.square().sum() + o.rotation_params.sum();
   l.backward();
   opt.step();
 }

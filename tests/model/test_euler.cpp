@@ -1,6 +1,9 @@
 // Euler convention: round trips over many random rotations, gimbal lock,
-// the torch version against the Eigen one, and its gradient.
+// the torch version against the Eigen one, and its gradient. The other
+// rotation outputs (6D, quaternion): proper rotations, identity at zero,
+// recovery of a known rotation, gradients.
 #include "model_test_util.h"
+#include "pprnet/core/error.h"
 #include "pprnet/model/euler.h"
 #include "pprnet/model/pprnet_net.h"
 
@@ -103,6 +106,88 @@ TEST(Euler, TorchGradientMatchesFiniteDifferences) {
       const double fd = (f(p).item<double>() - f(m).item<double>()) / (2 * h);
       EXPECT_NEAR(g[i][k].item<double>(), fd, 1e-6);
     }
+}
+
+// ---- the 6D and quaternion outputs (NetConfig::rotation_output) ----
+
+TEST(RotationOutput, EveryOutputGivesProperRotationsAndZeroIsTheIdentity) {
+  torch::manual_seed(11);
+  for (const std::string kind : {"euler", "6d", "quat"}) {
+    const int64_t k = kind == "euler" ? 3 : kind == "6d" ? 6 : 4;
+    const auto p = torch::randn({200, k}, torch::kDouble) * 2;
+    const auto R = rotation_from_params(p, kind);
+    ASSERT_EQ(R.sizes(), (std::vector<int64_t>{200, 3, 3})) << kind;
+    for (int64_t i = 0; i < 200; ++i)
+      EXPECT_TRUE(is_rotation(testing::to_mat3(R[i]), 1e-10)) << kind << " sample " << i;
+    const auto I = rotation_from_params(torch::zeros({2, 4, k}, torch::kDouble), kind);
+    EXPECT_EQ(I.sizes(), (std::vector<int64_t>{2, 4, 3, 3})) << kind;
+    EXPECT_TRUE(torch::allclose(I, torch::eye(3, torch::kDouble).expand({2, 4, 3, 3}))) << kind;
+  }
+}
+
+TEST(RotationOutput, SixDRecoversARotationFromItsFirstTwoColumnsAtAnyScale) {
+  std::mt19937_64 rng(13);
+  for (int i = 0; i < 100; ++i) {
+    const Mat3 R = testing::random_rotation(rng);
+    const double s1 = 0.2 + i * 0.05, s2 = 3.0 - i * 0.02;
+    // A non-orthogonal second vector: its part along the first is removed.
+    const Vec3 a = s1 * R.col(0), b = s2 * R.col(1) + 0.7 * R.col(0);
+    auto p = torch::empty({6}, torch::kDouble);
+    for (int j = 0; j < 3; ++j) {
+      p[j] = a(j) - (j == 0 ? 1.0 : 0.0);  // the map adds e_x and e_y
+      p[3 + j] = b(j) - (j == 1 ? 1.0 : 0.0);
+    }
+    const Mat3 got = testing::to_mat3(sixd_to_matrix(p));
+    EXPECT_LT((got - R).cwiseAbs().maxCoeff(), 1e-12) << i;
+  }
+}
+
+TEST(RotationOutput, QuaternionMatchesEigenUpToSignAndScale) {
+  std::mt19937_64 rng(17);
+  std::normal_distribution<double> n(0, 1);
+  for (int i = 0; i < 100; ++i) {
+    const Quat q(n(rng), n(rng), n(rng), n(rng));
+    const double scale = (i % 2 ? -1.0 : 1.0) * (0.5 + 0.03 * i);  // q and −q: one rotation
+    auto p = torch::empty({4}, torch::kDouble);
+    p[0] = scale * q.w() - 1.0;  // the map adds (1, 0, 0, 0)
+    p[1] = scale * q.x();
+    p[2] = scale * q.y();
+    p[3] = scale * q.z();
+    const Mat3 want = q.normalized().toRotationMatrix();
+    EXPECT_LT((testing::to_mat3(quaternion_to_matrix(p)) - want).cwiseAbs().maxCoeff(), 1e-12);
+  }
+}
+
+TEST(RotationOutput, GradientsMatchFiniteDifferences) {
+  torch::manual_seed(19);
+  for (const std::string kind : {"6d", "quat"}) {
+    const int64_t k = kind == "6d" ? 6 : 4;
+    auto p = (torch::rand({6, k}, torch::kDouble) - 0.5).requires_grad_(true);
+    const auto W = torch::rand({6, 3, 3}, torch::kDouble);
+    auto f = [&](const torch::Tensor& x) { return (rotation_from_params(x, kind) * W).sum(); };
+    f(p).backward();
+    const auto g = p.grad().clone();
+    const double h = 1e-6;
+    for (int64_t i = 0; i < 6; ++i)
+      for (int64_t j = 0; j < k; ++j) {
+        auto a = p.detach().clone(), b = p.detach().clone();
+        a[i][j] += h;
+        b[i][j] -= h;
+        const double fd = (f(a).item<double>() - f(b).item<double>()) / (2 * h);
+        EXPECT_NEAR(g[i][j].item<double>(), fd, 1e-6) << kind;
+      }
+  }
+}
+
+TEST(RotationOutput, WrongWidthsAndUnknownKindsAreRefusedByName) {
+  EXPECT_THROW(sixd_to_matrix(torch::zeros({2, 5})), Error);
+  EXPECT_THROW(quaternion_to_matrix(torch::zeros({2, 3})), Error);
+  try {
+    rotation_from_params(torch::zeros({2, 6}), "rodrigues");
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("rodrigues"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

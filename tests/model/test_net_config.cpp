@@ -39,6 +39,31 @@ TEST(NetConfig, JsonRoundTripKeepsEveryField) {
   }
 }
 
+TEST(NetConfig, RotationOutputRoundTripsDefaultsToEulerAndSetsTheHeadWidth) {
+  NetConfig c = fast_preset();
+  EXPECT_EQ(c.rotation_output, "euler");
+  EXPECT_EQ(c.rotation_output_dims(), 3);
+  const double euler_macs = count_macs(c, 4096).heads;
+  c.rotation_output = "6d";
+  EXPECT_EQ(c.rotation_output_dims(), 6);
+  EXPECT_GT(count_macs(c, 4096).heads, euler_macs);
+  nlohmann::json j = to_json(c);
+  EXPECT_EQ(net_config_from_json(j).rotation_output, "6d");
+  j["rotation_output"] = "quat";
+  EXPECT_EQ(net_config_from_json(j).rotation_output_dims(), 4);
+  // A configuration written before the option existed is the paper's Euler head.
+  j.erase("rotation_output");
+  EXPECT_EQ(net_config_from_json(j).rotation_output, "euler");
+  j["rotation_output"] = "axis-angle";
+  try {
+    net_config_from_json(j, "cfg.json");
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("cfg.json"));
+    EXPECT_THAT(e.what(), HasSubstr("axis-angle"));
+  }
+}
+
 TEST(NetConfig, UnknownPresetListsTheKnownOnes) {
   try {
     preset_by_name("huge");

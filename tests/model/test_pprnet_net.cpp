@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 namespace pprnet::model {
 namespace {
 
@@ -17,7 +19,7 @@ using Shape = std::vector<int64_t>;
 void expect_shapes(const NetOutput& o, int64_t B, int64_t N, int64_t nc, int64_t F) {
   EXPECT_EQ(o.centres.sizes(), (Shape{B, N, 3}));
   EXPECT_EQ(o.offsets.sizes(), (Shape{B, N, 3}));
-  EXPECT_EQ(o.euler.sizes(), (Shape{B, N, 3}));
+  EXPECT_EQ(o.rotation_params.sizes(), (Shape{B, N, 3}));
   EXPECT_EQ(o.rotations.sizes(), (Shape{B, N, 3, 3}));
   EXPECT_EQ(o.visibility.sizes(), (Shape{B, N}));
   EXPECT_EQ(o.features.sizes(), (Shape{B, F, N}));
@@ -38,8 +40,31 @@ TEST(PPRNet, TinyNetworkOutputShapesAndCentreIsPointPlusOffset) {
     const NetOutput o = net->forward(xyz);
     expect_shapes(o, 2, 64, nc, 16);
     EXPECT_TRUE(torch::allclose(o.centres, xyz + o.offsets, 1e-6, 1e-7));
-    EXPECT_TRUE(torch::allclose(o.rotations, euler_to_matrix(o.euler)));
+    EXPECT_TRUE(torch::allclose(o.rotations, euler_to_matrix(o.rotation_params)));
     EXPECT_TRUE(torch::isfinite(o.centres).all().item<bool>());
+  }
+}
+
+TEST(PPRNet, EachRotationOutputHasItsWidthGivesRotationsAndTrains) {
+  for (const std::string kind : {"6d", "quat"}) {
+    NetConfig c = tiny_config(1);
+    c.rotation_output = kind;
+    PPRNet net(c);
+    net->train();
+    const auto xyz = random_cloud(2, 64);
+    const NetOutput o = net->forward(xyz);
+    EXPECT_EQ(o.rotation_params.size(2), c.rotation_output_dims()) << kind;
+    EXPECT_TRUE(torch::allclose(o.rotations, rotation_from_params(o.rotation_params, kind)));
+    const auto RtR = torch::matmul(o.rotations.transpose(-1, -2), o.rotations);
+    EXPECT_TRUE(torch::allclose(RtR, torch::eye(3).expand_as(RtR), 1e-4, 1e-5)) << kind;
+    // The rotation head's first layer gets a finite, non-zero gradient.
+    (o.rotations - torch::eye(3)).square().sum().backward();
+    double g = 0;
+    for (const auto& p : net->named_parameters())
+      if (p.key().rfind("rotation_head", 0) == 0 && p.value().grad().defined())
+        g += p.value().grad().abs().sum().item<double>();
+    EXPECT_TRUE(std::isfinite(g)) << kind;
+    EXPECT_GT(g, 0) << kind;
   }
 }
 
@@ -74,7 +99,7 @@ TEST(PPRNet, CustomAndReferenceOpsGiveTheSameOutputs) {
   };
   // Summation orders differ (interpolation, distances): agreement to ~1e-8.
   EXPECT_LT(diff(a.centres, b.centres), 1e-7);
-  EXPECT_LT(diff(a.euler, b.euler), 1e-7);
+  EXPECT_LT(diff(a.rotation_params, b.rotation_params), 1e-7);
   EXPECT_LT(diff(a.visibility, b.visibility), 1e-7);
   EXPECT_LT(diff(a.logits, b.logits), 1e-7);
 }
@@ -165,7 +190,7 @@ TEST(PPRNet, ChunkedInferenceEqualsOneShotForward) {
     return (a.detach() - b).abs().max().item<double>();
   };
   EXPECT_LT(worst(one_shot.offsets, chunked.offsets), 1e-5);
-  EXPECT_LT(worst(one_shot.euler, chunked.euler), 1e-5);
+  EXPECT_LT(worst(one_shot.rotation_params, chunked.rotation_params), 1e-5);
   EXPECT_LT(worst(one_shot.visibility, chunked.visibility), 1e-5);
   EXPECT_LT(worst(one_shot.logits, chunked.logits), 1e-5);
   EXPECT_LT(worst(one_shot.features, chunked.features), 1e-4);

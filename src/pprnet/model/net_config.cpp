@@ -14,6 +14,15 @@ int64_t SALevel::out_channels() const {
   return c;
 }
 
+std::vector<std::string> rotation_output_names() { return {"euler", "6d", "quat"}; }
+
+int64_t NetConfig::rotation_output_dims() const {
+  if (rotation_output == "euler") return 3;
+  if (rotation_output == "6d") return 6;
+  if (rotation_output == "quat") return 4;
+  fail("net config: rotation_output must be euler, 6d or quat (got \"{}\")", rotation_output);
+}
+
 int64_t NetConfig::feature_dim() const {
   return fp.empty() || fp.front().empty() ? 0 : fp.front().back();
 }
@@ -59,6 +68,7 @@ void NetConfig::validate() const {
   check_head(translation_head, "translation_head");
   check_head(rotation_head, "rotation_head");
   check_head(visibility_head, "visibility_head");
+  (void)rotation_output_dims();  // throws on an unknown name
   PPRNET_CHECK(bn_momentum > 0 && bn_momentum <= 1,
                "net config: bn_momentum must be in (0, 1] (got {})", bn_momentum);
   PPRNET_CHECK(bn_eps > 0, "net config: bn_eps must be > 0 (got {})", bn_eps);
@@ -138,6 +148,7 @@ nlohmann::json to_json(const NetConfig& c) {
   j["semantic_head"] = c.semantic_head;
   j["translation_head"] = c.translation_head;
   j["rotation_head"] = c.rotation_head;
+  j["rotation_output"] = c.rotation_output;
   j["visibility_head"] = c.visibility_head;
   j["bn_momentum"] = c.bn_momentum;
   j["bn_eps"] = c.bn_eps;
@@ -184,6 +195,7 @@ NetConfig net_config_from_json(const nlohmann::json& j, const std::string& where
   c.semantic_head = get_optional(j, "semantic_head", c.semantic_head, where);
   c.translation_head = get_optional(j, "translation_head", c.translation_head, where);
   c.rotation_head = get_optional(j, "rotation_head", c.rotation_head, where);
+  c.rotation_output = get_optional(j, "rotation_output", c.rotation_output, where);
   c.visibility_head = get_optional(j, "visibility_head", c.visibility_head, where);
   c.bn_momentum = get_optional(j, "bn_momentum", c.bn_momentum, where);
   c.bn_eps = get_optional(j, "bn_eps", c.bn_eps, where);
@@ -235,7 +247,7 @@ MacCount count_macs(const NetConfig& c, int64_t npoints) {
     f += c.num_classes;
   }
   r.heads +=
-      head(c.translation_head, f, 3) + head(c.rotation_head, f, 3) + head(c.visibility_head, f, 1);
+      head(c.translation_head, f, 3) + head(c.rotation_head, f, c.rotation_output_dims()) + head(c.visibility_head, f, 1);
   return r;
 }
 

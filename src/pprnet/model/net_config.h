@@ -49,11 +49,21 @@ struct NetConfig {
   /// Heads: hidden widths; the last layer (linear, no BN) is added to these.
   std::vector<int64_t> semantic_head{128, 128};     ///< → Nc logits
   std::vector<int64_t> translation_head{128, 128};  ///< → 3 (offset)
-  std::vector<int64_t> rotation_head{128, 128};     ///< → 3 (Euler angles)
+  std::vector<int64_t> rotation_head{128, 128};     ///< → rotation_output_dims()
+  /// What the rotation head regresses (pprnet_net.h, rotation_from_params):
+  ///   "euler" — 3 Euler angles, the paper's output (the default; every
+  ///             model trained before this option existed);
+  ///   "6d"    — two 3-vectors, Gram–Schmidt-orthonormalised into the first
+  ///             two columns of R (Zhou et al., CVPR 2019: continuous);
+  ///   "quat"  — a quaternion (w, x, y, z), normalised.
+  /// The loss is the same symmetry-aware distance on the resulting matrices.
+  std::string rotation_output = "euler";
   std::vector<int64_t> visibility_head{64, 64};     ///< → 1
   double bn_momentum = 0.5;  ///< initial BN momentum (PyTorch convention), reference 0.5
   double bn_eps = 1e-5;
 
+  /// Width of the rotation head's last layer: 3 (euler), 6 (6d), 4 (quat).
+  int64_t rotation_output_dims() const;
   /// Per-point feature width produced by the backbone (fp[0].back()).
   int64_t feature_dim() const;
   /// Throws pprnet::Error naming the first inconsistent field.
@@ -67,6 +77,8 @@ NetConfig fast_preset(int64_t num_classes = 1);
 /// By name ("paper" | "fast"); throws pprnet::Error listing the known names.
 NetConfig preset_by_name(const std::string& name, int64_t num_classes = 1);
 std::vector<std::string> preset_names();
+/// The rotation outputs NetConfig::rotation_output accepts.
+std::vector<std::string> rotation_output_names();
 
 nlohmann::json to_json(const NetConfig& c);
 /// Parses (and validates) a config; `where` names the source in errors.

@@ -43,7 +43,8 @@ PPRNetImpl::PPRNetImpl(const NetConfig& config) : config_(config) {
   }
   translation_ =
       register_module("translation_head", make_head(f, config_.translation_head, 3, config_));
-  rotation_ = register_module("rotation_head", make_head(f, config_.rotation_head, 3, config_));
+  rotation_ = register_module("rotation_head", make_head(f, config_.rotation_head,
+                                                         config_.rotation_output_dims(), config_));
   visibility_ =
       register_module("visibility_head", make_head(f, config_.visibility_head, 1, config_));
 }
@@ -108,8 +109,8 @@ NetOutput PPRNetImpl::forward(const torch::Tensor& xyz, const torch::Tensor& fea
   }
   out.offsets = translation_->forward(head_in).transpose(1, 2) / scale;  // [B, N, 3] m
   out.centres = xyz + out.offsets;
-  out.euler = rotation_->forward(head_in).transpose(1, 2);  // [B, N, 3]
-  out.rotations = euler_to_matrix(out.euler);
+  out.rotation_params = rotation_->forward(head_in).transpose(1, 2);  // [B, N, 3|6|4]
+  out.rotations = rotation_from_params(out.rotation_params, config_.rotation_output);
   out.visibility = visibility_->forward(head_in).squeeze(1);  // [B, N]
   return out;
 }
@@ -135,6 +136,46 @@ torch::Tensor euler_to_matrix(const torch::Tensor& angles) {
   shape.back() = 3;
   shape.push_back(3);
   return torch::stack(e, -1).view(shape);
+}
+
+namespace {
+torch::Tensor normalised(const torch::Tensor& v) {
+  return v / v.norm(2, -1, /*keepdim=*/true).clamp_min(1e-8);
+}
+}  // namespace
+
+torch::Tensor sixd_to_matrix(const torch::Tensor& p) {
+  PPRNET_CHECK(p.dim() >= 1 && p.size(-1) == 6, "sixd_to_matrix: input must be [..., 6], got {}",
+               c10::str(p.sizes()));
+  const auto opts = p.options();
+  const torch::Tensor a = p.narrow(-1, 0, 3) + torch::tensor({1.0, 0.0, 0.0}, opts);
+  const torch::Tensor b = p.narrow(-1, 3, 3) + torch::tensor({0.0, 1.0, 0.0}, opts);
+  const torch::Tensor c1 = normalised(a);
+  const torch::Tensor c2 = normalised(b - (c1 * b).sum(-1, true) * c1);
+  const torch::Tensor c3 = torch::cross(c1, c2, -1);
+  return torch::stack({c1, c2, c3}, -1);  // [..., 3, 3], columns c1 c2 c3
+}
+
+torch::Tensor quaternion_to_matrix(const torch::Tensor& p) {
+  PPRNET_CHECK(p.dim() >= 1 && p.size(-1) == 4,
+               "quaternion_to_matrix: input must be [..., 4], got {}", c10::str(p.sizes()));
+  const torch::Tensor q = normalised(p + torch::tensor({1.0, 0.0, 0.0, 0.0}, p.options()));
+  const torch::Tensor w = q.select(-1, 0), x = q.select(-1, 1), y = q.select(-1, 2),
+                      z = q.select(-1, 3);
+  std::vector<torch::Tensor> e{1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+                               2 * (x * y + w * z),     1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+                               2 * (x * z - w * y),     2 * (y * z + w * x), 1 - 2 * (x * x + y * y)};
+  std::vector<int64_t> shape = p.sizes().vec();
+  shape.back() = 3;
+  shape.push_back(3);
+  return torch::stack(e, -1).view(shape);
+}
+
+torch::Tensor rotation_from_params(const torch::Tensor& p, const std::string& kind) {
+  if (kind == "euler") return euler_to_matrix(p);
+  if (kind == "6d") return sixd_to_matrix(p);
+  if (kind == "quat") return quaternion_to_matrix(p);
+  fail("rotation_from_params: unknown rotation output \"{}\" (euler, 6d or quat)", kind);
 }
 
 }  // namespace pprnet::model

@@ -13,7 +13,11 @@
 //                                       detached, are concatenated to the
 //                                       features feeding the other heads)
 //   translation → 3: offset to the object centre (net units, returned in m)
-//   rotation    → 3: Euler angles (α, β, γ), R = Rz(γ)·Ry(β)·Rx(α), euler.h
+//   rotation    → 3, 6 or 4 parameters (NetConfig::rotation_output), mapped
+//                 to a matrix by rotation_from_params: Euler angles (α, β, γ),
+//                 R = Rz(γ)·Ry(β)·Rx(α) (euler.h, the paper's); the 6D one
+//                 (Zhou et al. 2019); or a quaternion. Each map sends the zero
+//                 output to the identity (6D and quaternion add it).
 //   visibility  → 1: the visibility of the point's instance (no squashing)
 // Units: inputs and outputs in metres; internally xyz × input_scale (mm).
 #pragma once
@@ -29,8 +33,10 @@ namespace pprnet::model {
 struct NetOutput {
   torch::Tensor centres;     ///< [B, N, 3] metres: point + offset (input frame)
   torch::Tensor offsets;     ///< [B, N, 3] metres
-  torch::Tensor euler;       ///< [B, N, 3] radians (α, β, γ)
-  torch::Tensor rotations;   ///< [B, N, 3, 3] = euler_to_matrix(euler)
+  /// [B, N, k] the rotation head's output: k = 3 Euler angles (radians),
+  /// 6 (6D) or 4 (quaternion), per NetConfig::rotation_output.
+  torch::Tensor rotation_params;
+  torch::Tensor rotations;   ///< [B, N, 3, 3] = rotation_from_params(rotation_params)
   torch::Tensor visibility;  ///< [B, N]
   torch::Tensor logits;      ///< [B, N, Nc]; undefined when Nc == 1
   torch::Tensor features;    ///< [B, F, N] backbone features
@@ -67,5 +73,13 @@ TORCH_MODULE(PPRNet);
 
 /// Differentiable euler_to_matrix (euler.h): angles [..., 3] → [..., 3, 3].
 torch::Tensor euler_to_matrix(const torch::Tensor& angles);
+/// 6D → rotation (Zhou et al., CVPR 2019): [..., 6] = (a, b), the matrix's
+/// columns are c1 = â, c2 = the unit part of b orthogonal to c1, c3 = c1 × c2,
+/// with a = p[0:3] + e_x and b = p[3:6] + e_y (so p = 0 is the identity).
+torch::Tensor sixd_to_matrix(const torch::Tensor& p);
+/// Quaternion (w, x, y, z) + (1, 0, 0, 0), normalised → rotation [..., 3, 3].
+torch::Tensor quaternion_to_matrix(const torch::Tensor& p);
+/// Dispatch on NetConfig::rotation_output ("euler" | "6d" | "quat").
+torch::Tensor rotation_from_params(const torch::Tensor& p, const std::string& kind);
 
 }  // namespace pprnet::model

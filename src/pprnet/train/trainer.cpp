@@ -152,7 +152,7 @@ model::NetOutput slice(const model::NetOutput& o, int64_t i) {
   auto n = [&](const torch::Tensor& t) { return t.defined() ? t.narrow(0, i, 1) : t; };
   s.centres = n(o.centres);
   s.offsets = n(o.offsets);
-  s.euler = n(o.euler);
+  s.rotation_params = n(o.rotation_params);
   s.rotations = n(o.rotations);
   s.visibility = n(o.visibility);
   s.logits = n(o.logits);
@@ -317,6 +317,16 @@ TrainReport train(const TrainOptions& o) {
                    "trained with",
                    last_path);
     }
+  }
+
+  if (!o.rotation_output.empty()) {
+    if ((o.resume && have_last) || init)
+      PPRNET_CHECK(o.rotation_output == cfg.rotation_output,
+                   "--rotation {}: {} has a rotation head of \"{}\" output; drop --rotation or "
+                   "start a new run from random weights",
+                   o.rotation_output, (o.resume && have_last) ? last_path : o.init_from,
+                   cfg.rotation_output);
+    cfg.rotation_output = o.rotation_output;
   }
 
   // Data.

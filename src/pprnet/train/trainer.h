@@ -61,6 +61,10 @@ struct TrainOptions {
   /// Network configuration as JSON (model::NetConfig) overriding the preset
   /// (tests, experiments); its num_classes is set from the data.
   nlohmann::json config_override;
+  /// The rotation head's output (model::NetConfig::rotation_output: "euler",
+  /// "6d", "quat"); "" = the preset's / checkpoint's. Set on a resume or with
+  /// init_from, it must be the checkpoint's (the head's width differs).
+  std::string rotation_output;
   int epochs = 250;             ///< reference 250
   int batch = 8;                ///< samples per step and process (reference 8)
   double lr = 1e-3;
