@@ -10,7 +10,8 @@ T=$(mktemp -d)
 trap 'kill -9 -- -$(cat "$T/pgid" 2>/dev/null) 2>/dev/null || true; rm -rf "$T"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
 ARGS=(fit --part hex_nut --out "$T/model" --work "$T/work" --train-scenes 12 --val-scenes 3
-      --test-scenes 3 --max-instances 6 --hours 0.04 --round-minutes 1 --no-icp --ranks 1)
+      --test-scenes 3 --max-instances 6 --hours 0.04 --round-minutes 1 --no-icp --ranks 1
+      --rotation 6d)
 
 # 1. Start, kill the whole process group once the first training round has
 #    written a checkpoint.
@@ -45,6 +46,11 @@ done
 # Training resumed from the checkpoint rather than starting over.
 grep -q -- "--resume" "$T/work/logs/train.log" || fail "no --resume in the training log"
 
+# The rotation output asked for is the model's (kept across the resume) and on its card.
+"$EXE" model info "$T/model/model.ckpt" > "$T/info" || fail "model info failed"
+grep -q "rotation output 6d" "$T/info" || fail "the model is not a 6d one: $(cat "$T/info")"
+grep -q 'rotation output `6d`' "$T/model/README.md" || fail "the card does not name the rotation"
+
 # The settings fit chose are the model's defaults in predict; given options win.
 "$EXE" predict --model "$T/model/model.ckpt" --dataset "$T/work/test" --out "$T/pred" \
   > "$T/out4" 2> "$T/err4" || fail "predict with the fitted model failed: $(tail -3 "$T/err4")"
@@ -58,4 +64,8 @@ if "$EXE" "${ARGS[@]}" --seed 7 > "$T/out3" 2> "$T/err3"; then
   fail "a changed --seed was accepted"
 fi
 grep -q "seed" "$T/err3" || fail "the refusal does not name the option: $(cat "$T/err3")"
+ROT=("${ARGS[@]}")
+ROT[${#ROT[@]}-1]=quat
+if "$EXE" "${ROT[@]}" > "$T/out6" 2> "$T/err6"; then fail "a changed --rotation was accepted"; fi
+grep -q "rotation" "$T/err6" || fail "the refusal does not name --rotation: $(cat "$T/err6")"
 echo "fit_resume: ok"

@@ -214,6 +214,39 @@ TEST_F(TrainerTest, ResumeRefusesAnotherPresetConfigOrSeed) {
   EXPECT_EQ(train(other).steps, 4);  // the same options resume
 }
 
+TEST_F(TrainerTest, TheRotationOutputIsTheCheckpointsAndAnotherOneIsRefused) {
+  TrainOptions o = options("run_rotation");
+  o.rotation_output = "6d";
+  o.max_steps = 2;
+  train(o);
+  const std::string last = (fs::path(o.out_dir) / "last.ckpt").string();
+  EXPECT_EQ(model::read_checkpoint_config(last).rotation_output, "6d");
+  auto message = [](const TrainOptions& x) -> std::string {
+    try {
+      train(x);
+    } catch (const Error& e) {
+      return e.what();
+    }
+    return "<no error>";
+  };
+  TrainOptions again = o;
+  again.resume = true;
+  again.max_steps = 4;
+  again.rotation_output = "quat";
+  EXPECT_NE(message(again).find("--rotation quat"), std::string::npos) << message(again);
+  TrainOptions init = options("run_rotation_init");
+  init.init_from = last;
+  init.rotation_output = "euler";
+  init.max_steps = 1;
+  EXPECT_NE(message(init).find("\"6d\""), std::string::npos) << message(init);
+  again.rotation_output = "6d";  // the same options resume, and so does no --rotation
+  EXPECT_EQ(train(again).steps, 4);
+  again.rotation_output = "";
+  again.max_steps = 5;
+  EXPECT_EQ(train(again).steps, 5);
+  EXPECT_EQ(model::read_checkpoint_config(last).rotation_output, "6d");
+}
+
 TEST_F(TrainerTest, StaleTemporaryFilesAreRemovedAtStart) {
   TrainOptions o = options("run_tmp");
   o.max_steps = 1;

@@ -301,24 +301,6 @@ TrainReport train(const TrainOptions& o) {
   } else {
     cfg = model::preset_by_name(o.preset.empty() ? "fast" : o.preset);
   }
-  if (o.resume && have_last) {
-    PPRNET_CHECK(o.preset.empty() || o.preset == cfg.preset,
-                 "--resume: {} was trained with preset \"{}\", not \"{}\"; drop --preset (or "
-                 "give --preset {}) to continue it, or start a new run with another --out",
-                 last_path, cfg.preset, o.preset, cfg.preset);
-    if (!o.config_override.is_null() && !o.config_override.empty()) {
-      model::NetConfig want = model::net_config_from_json(o.config_override, "config override");
-      want.num_classes = cfg.num_classes;
-      json a = model::to_json(want), b = model::to_json(cfg);
-      a.erase("bn_momentum");  // a schedule, not the architecture
-      b.erase("bn_momentum");
-      PPRNET_CHECK(a == b,
-                   "--resume: the network configuration given differs from the one {} was "
-                   "trained with",
-                   last_path);
-    }
-  }
-
   if (!o.rotation_output.empty()) {
     if ((o.resume && have_last) || init)
       PPRNET_CHECK(o.rotation_output == cfg.rotation_output,
@@ -327,6 +309,25 @@ TrainReport train(const TrainOptions& o) {
                    o.rotation_output, (o.resume && have_last) ? last_path : o.init_from,
                    cfg.rotation_output);
     cfg.rotation_output = o.rotation_output;
+  }
+
+  if (o.resume && have_last) {
+    PPRNET_CHECK(o.preset.empty() || o.preset == cfg.preset,
+                 "--resume: {} was trained with preset \"{}\", not \"{}\"; drop --preset (or "
+                 "give --preset {}) to continue it, or start a new run with another --out",
+                 last_path, cfg.preset, o.preset, cfg.preset);
+    if (!o.config_override.is_null() && !o.config_override.empty()) {
+      model::NetConfig want = model::net_config_from_json(o.config_override, "config override");
+      want.num_classes = cfg.num_classes;
+      want.rotation_output = cfg.rotation_output;  // checked above
+      json a = model::to_json(want), b = model::to_json(cfg);
+      a.erase("bn_momentum");  // a schedule, not the architecture
+      b.erase("bn_momentum");
+      PPRNET_CHECK(a == b,
+                   "--resume: the network configuration given differs from the one {} was "
+                   "trained with",
+                   last_path);
+    }
   }
 
   // Data.
