@@ -113,6 +113,9 @@ if(PPRNET_BUILD_TESTS)
                      ${PROJECT_SOURCE_DIR})
   endif()
   add_subdirectory(tests/fuzz)
+  add_test(NAME cli_runs_plot
+           COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/runs_plot.sh $<TARGET_FILE:pprnet>)
+  set_tests_properties(cli_runs_plot PROPERTIES TIMEOUT 60 LABELS cli)
   if(PPRNET_WITH_TORCH)
     # The CLI's own recipes, end to end (shell: they kill and resume processes).
     add_test(NAME cli_fit_resume
