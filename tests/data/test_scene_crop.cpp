@@ -151,7 +151,13 @@ TEST_F(SceneCropperTest, EveryKindAndItsErrors) {
   EXPECT_NE(oc.for_scene(scene).segmentation(), nullptr);
   CropSpec box;
   box.kind = cloud::CropKind::BinBox;
-  EXPECT_NE(message_of([&] { SceneCropper(ds, box); }).find("no box"), std::string::npos);
+  const std::string nobox = message_of([&] { SceneCropper(ds, box); });
+  EXPECT_NE(nobox.find("no box"), std::string::npos) << nobox;
+  EXPECT_NE(nobox.find("--bin-box"), std::string::npos) << nobox;
+  // A bad margin is refused when the cropper is made, before any scene is read.
+  CropSpec far;
+  far.reference_margin = 0.5;
+  EXPECT_NE(message_of([&] { SceneCropper(ds, far); }).find("margin 0.5"), std::string::npos);
   // An empty-bin file of another camera's size.
   const std::string small = dir_->sub("small.PNG");
   io::write_png16(small, Image16(8, 6, 1, 1000));

@@ -56,20 +56,37 @@ cloud::EmptyBin read_empty_bin(const std::string& path, const Camera& cam, int m
   return empty_bin_from_png(bytes, path, cam, median_radius);
 }
 
+namespace {
+// The checks a spec passes before any scene is read (also SceneCropper's).
+void check_crop_spec(const CropSpec& spec, const std::string& hint) {
+  PPRNET_CHECK(spec.reference_margin >= 0 && spec.reference_margin < 0.1,
+               "empty-bin margin {} m outside [0, 0.1)", spec.reference_margin);
+  if (spec.kind == cloud::CropKind::BinBox)
+    PPRNET_CHECK(!spec.box_world.isEmpty(), "crop bin-box: no box given{}",
+                 hint.empty() ? "" : " (" + hint + ")");
+}
+
+const char* hint_of(cloud::CropKind k) {
+  switch (k) {
+    case cloud::CropKind::EmptyBin: return "give --empty-bin PNG";
+    case cloud::CropKind::BinBox: return "give --bin-box x0,y0,z0,x1,y1,z1";
+    case cloud::CropKind::OracleSegmentation: return "give --seg PNG";
+    default: return "";
+  }
+}
+}  // namespace
+
 SceneCrop make_scene_crop(const CropSpec& spec, std::shared_ptr<const cloud::EmptyBin> reference,
                           Image16 seg, const std::string& hint) {
   using K = cloud::CropKind;
   auto how = [&](const char* what) {
     return hint.empty() ? std::string(what) : fmt::format("{} ({})", what, hint);
   };
-  PPRNET_CHECK(spec.reference_margin >= 0 && spec.reference_margin < 0.1,
-               "empty-bin margin {} m outside [0, 0.1)", spec.reference_margin);
+  check_crop_spec(spec, hint);
   SceneCrop c;
   switch (spec.kind) {
     case K::None: break;
     case K::BinBox:
-      PPRNET_CHECK(!spec.box_world.isEmpty(), "crop bin-box: no box given{}",
-                   hint.empty() ? "" : " (" + hint + ")");
       c.options.mode = cloud::CropOptions::Mode::BinBox;
       c.options.box_world = spec.box_world;
       break;
@@ -86,17 +103,6 @@ SceneCrop make_scene_crop(const CropSpec& spec, std::shared_ptr<const cloud::Emp
   }
   return c;
 }
-
-namespace {
-const char* hint_of(cloud::CropKind k) {
-  switch (k) {
-    case cloud::CropKind::EmptyBin: return "give --empty-bin PNG";
-    case cloud::CropKind::BinBox: return "give --bin-box x0,y0,z0,x1,y1,z1";
-    case cloud::CropKind::OracleSegmentation: return "give --seg PNG";
-    default: return "";
-  }
-}
-}  // namespace
 
 SceneInput load_scene_input(const std::string& depth_png, const std::string& camera_params,
                             const CropSpec& spec, const std::string& seg_png) {
@@ -141,10 +147,7 @@ SceneInput scene_input_from_memory(std::string_view depth_png, const Camera& cam
 
 SceneCropper::SceneCropper(const SileaneDataset& ds, CropSpec spec) : ds_(ds), spec_(std::move(spec)) {
   using K = cloud::CropKind;
-  if (spec_.kind == K::BinBox)
-    PPRNET_CHECK(!spec_.box_world.isEmpty(), "crop bin-box: no box given (--bin-box x0,y0,z0,x1,y1,z1)");
-  PPRNET_CHECK(spec_.reference_margin >= 0 && spec_.reference_margin < 0.1,
-               "empty-bin margin {} m outside [0, 0.1)", spec_.reference_margin);
+  check_crop_spec(spec_, hint_of(spec_.kind));  // before the first scene, not at it
   if (spec_.kind == K::EmptyBin && !spec_.empty_bin_file.empty()) {
     reference_ = std::make_shared<const cloud::EmptyBin>(
         read_empty_bin(spec_.empty_bin_file, ds_.camera(), spec_.reference_median_radius));
