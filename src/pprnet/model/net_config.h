@@ -57,6 +57,8 @@ struct NetConfig {
   ///             two columns of R (Zhou et al., CVPR 2019: continuous);
   ///   "quat"  — a quaternion (w, x, y, z), normalised.
   /// The loss is the same symmetry-aware distance on the resulting matrices.
+  /// Euler stays the default on measurement: docs/model.md, "Rotation-output
+  /// ablation" (6D −0.11 validation AP at equal time, quaternion level).
   std::string rotation_output = "euler";
   std::vector<int64_t> visibility_head{64, 64};     ///< → 1
   double bn_momentum = 0.5;  ///< initial BN momentum (PyTorch convention), reference 0.5
