@@ -14,8 +14,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <array>
-#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -43,8 +43,11 @@ pprnet::draw::CurveSeries read_series(const std::string& run, const std::string&
                file.string(), run);
   const bool per_epoch = metric == "val_loss" || metric == "train_loss";
   pprnet::draw::CurveSeries s;
-  std::map<int64_t, std::pair<double, int>> epoch_sum;  // epoch → (sum, count)
-  std::map<int64_t, double> epoch_step;                 // epoch → its last step
+  struct Epoch {
+    double sum = 0, last_step = 0;
+    int count = 0;
+  };
+  std::map<int64_t, Epoch> epochs;  // the step lines' values, by epoch
   std::string line;
   for (int n = 1; std::getline(in, line); ++n) {
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
@@ -62,15 +65,15 @@ pprnet::draw::CurveSeries read_series(const std::string& run, const std::string&
       s.x.push_back(step);
       s.y.push_back(v);
     } else if (!per_epoch && kind == "step") {
-      const int64_t e = j.value("epoch", int64_t{0});
-      epoch_sum[e].first += v;
-      epoch_sum[e].second += 1;
-      epoch_step[e] = std::max(epoch_step[e], step);
+      Epoch& e = epochs[j.value("epoch", int64_t{0})];
+      e.sum += v;
+      e.count += 1;
+      e.last_step = std::max(e.last_step, step);
     }
   }
-  for (const auto& [e, sc] : epoch_sum) {
-    s.x.push_back(epoch_step[e]);
-    s.y.push_back(sc.first / sc.second);
+  for (const auto& [_, e] : epochs) {
+    s.x.push_back(e.last_step);
+    s.y.push_back(e.sum / e.count);
   }
   PPRNET_CHECK(!s.x.empty(),
                "{}: no \"{}\" values (val_loss and train_loss are in the epoch lines — "

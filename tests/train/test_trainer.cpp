@@ -187,18 +187,20 @@ TEST_F(TrainerTest, RunKilledBeforeItsFirstEpochEndsResumes) {
   EXPECT_TRUE(std::isfinite(r.best_loss));
 }
 
+// train(x)'s error message, or "<no error>".
+std::string message(const TrainOptions& x) {
+  try {
+    train(x);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "<no error>";
+}
+
 TEST_F(TrainerTest, ResumeRefusesAnotherPresetConfigOrSeed) {
   TrainOptions o = options("run_mismatch");
   o.max_steps = 2;
   train(o);
-  auto message = [](const TrainOptions& x) -> std::string {
-    try {
-      train(x);
-    } catch (const Error& e) {
-      return e.what();
-    }
-    return "<no error>";
-  };
   TrainOptions other = o;
   other.resume = true;
   other.max_steps = 4;
@@ -221,14 +223,6 @@ TEST_F(TrainerTest, TheRotationOutputIsTheCheckpointsAndAnotherOneIsRefused) {
   train(o);
   const std::string last = (fs::path(o.out_dir) / "last.ckpt").string();
   EXPECT_EQ(model::read_checkpoint_config(last).rotation_output, "6d");
-  auto message = [](const TrainOptions& x) -> std::string {
-    try {
-      train(x);
-    } catch (const Error& e) {
-      return e.what();
-    }
-    return "<no error>";
-  };
   TrainOptions again = o;
   again.resume = true;
   again.max_steps = 4;

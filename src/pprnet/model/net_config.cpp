@@ -14,12 +14,23 @@ int64_t SALevel::out_channels() const {
   return c;
 }
 
-std::vector<std::string> rotation_output_names() { return {"euler", "6d", "quat"}; }
+namespace {
+struct RotationOutput {
+  const char* name;
+  int64_t dims;
+};
+constexpr RotationOutput kRotationOutputs[] = {{"euler", 3}, {"6d", 6}, {"quat", 4}};
+}  // namespace
+
+std::vector<std::string> rotation_output_names() {
+  std::vector<std::string> n;
+  for (const auto& r : kRotationOutputs) n.emplace_back(r.name);
+  return n;
+}
 
 int64_t NetConfig::rotation_output_dims() const {
-  if (rotation_output == "euler") return 3;
-  if (rotation_output == "6d") return 6;
-  if (rotation_output == "quat") return 4;
+  for (const auto& r : kRotationOutputs)
+    if (rotation_output == r.name) return r.dims;
   fail("net config: rotation_output must be euler, 6d or quat (got \"{}\")", rotation_output);
 }
 
