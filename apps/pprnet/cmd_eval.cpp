@@ -3,6 +3,7 @@
 #include "command.h"
 #include "pprnet/core/error.h"
 #include "pprnet/core/stopwatch.h"
+#include "pprnet/eval/breakdown.h"
 #include "pprnet/eval/evaluation.h"
 #include "pprnet/eval/pr_plot.h"
 #include "pprnet/eval/report.h"
@@ -26,8 +27,22 @@ struct EvalCliOptions {
   bool curve_in_json = false;
   bool all_scenes = false;
   bool skip_missing = false;
+  bool breakdown = false;
   std::string plot;
 };
+
+/// --breakdown: where the AP is lost, at the best-F1 threshold and with
+/// every result positive (eval/breakdown.h).
+nlohmann::json add_breakdown(const std::vector<pprnet::eval::SceneInput>& scenes,
+                             const pprnet::PoseUtils& pu, const pprnet::eval::EvalOptions& o,
+                             double f1_threshold, const std::string& label, std::string& text) {
+  using namespace pprnet::eval;
+  const ErrorBreakdown at_f1 = error_breakdown(scenes, pu, o, f1_threshold);
+  const ErrorBreakdown all = error_breakdown(scenes, pu, o);
+  text += format_breakdown(at_f1, fmt::format("Where the AP is lost{}, at the best-F1 threshold:", label));
+  text += format_breakdown(all, fmt::format("Where the AP is lost{}, every result:", label));
+  return {{"at_best_f1", to_json(at_f1)}, {"every_result", to_json(all)}};
+}
 
 void run_eval(const EvalCliOptions& o) {
   using namespace pprnet;
@@ -79,13 +94,20 @@ void run_eval(const EvalCliOptions& o) {
     const auto r = eval::evaluate_multiclass(scenes, per_class, o.eval);
     j = eval::to_json(r, o.curve_in_json);
     text = eval::format_report(r, rows);
-    for (const auto& [c, e] : r.per_class)
+    for (const auto& [c, e] : r.per_class) {
       series.push_back({fmt::format("class {} (AP {:.3f})", c, e.ap), e.mean_curve});
+      if (o.breakdown)
+        j["classes"][std::to_string(c)]["breakdown"] =
+            add_breakdown(eval::scenes_of_class(scenes, c), per_class.at(c), o.eval,
+                          e.f1_score_threshold, fmt::format(" (class {})", c), text);
+    }
     title = fmt::format("Mean precision-recall curves, mean AP = {:.4f}", r.ap);
   } else {
     const auto r = eval::evaluate(scenes, single, o.eval);
     j = eval::to_json(r, o.curve_in_json);
     text = eval::format_report(r, rows);
+    if (o.breakdown)
+      j["breakdown"] = add_breakdown(scenes, single, o.eval, r.f1_score_threshold, "", text);
     series.push_back({"mean", r.mean_curve});
     title = fmt::format("Mean precision-recall curve, AP = {:.4f}", r.ap);
   }
@@ -137,6 +159,10 @@ void setup(CLI::App& root) {
   cmd->add_flag("--skip-missing-results", o->skip_missing,
                 "Leave out ground-truth files without a results file (the official tool's "
                 "behaviour) instead of counting them as scenes with no results");
+  cmd->add_flag("--breakdown", o->breakdown,
+                "Also say where the AP is lost: false positives (orientation, duplicate, "
+                "position, background) and missed parts by cause, at the best-F1 threshold "
+                "and with every result (a diagnostic, docs/evaluation.md)");
   cmd->add_flag("--json", o->json, "Print one JSON object instead of the table");
   cmd->add_flag("--curve", o->curve_in_json, "With --json: include the mean PR curve");
   cmd->add_flag("--all-scenes", o->all_scenes, "List every scene in the table (default: 40)");

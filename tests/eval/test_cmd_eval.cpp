@@ -1,6 +1,7 @@
 // End-to-end tests of `pprnet eval` (skip when the pprnet binary is absent):
 // JSON output, SVG plot, exit codes, on scenes written by the test and on
 // the official bunny sample (where present).
+#include "pprnet/eval/breakdown.h"
 #include "pprnet/eval/evaluation.h"
 #include "pprnet/io/json_io.h"
 #include "pprnet/io/poseutils_io.h"
@@ -73,6 +74,19 @@ void check_cmd_eval(const fs::path& dir, const nlohmann::json& ref, size_t scene
   EXPECT_NE(t.out.find(fmt::format("AP  {:.4f}", ref["AP"].get<double>())), std::string::npos)
       << t.out;
   EXPECT_NE(t.out.find(fmt::format("Evaluated {} scenes in", scenes)), std::string::npos) << t.out;
+  // --breakdown: the library's breakdown at the best F1, in the JSON and the table.
+  const Proc b = run(base + " --json --breakdown");
+  ASSERT_EQ(b.status, 0) << b.out;
+  const auto jb = nlohmann::json::parse(b.out.substr(b.out.find('{')));
+  const auto scenes_in = pprnet::eval::load_scenes((dir / "gt").string(), (dir / "results").string());
+  const auto pu = pprnet::io::read_poseutils((dir / "poseutils.json").string());
+  const auto lib = pprnet::eval::error_breakdown(
+      scenes_in, pu, {}, pprnet::eval::evaluate(scenes_in, pu).f1_score_threshold);
+  EXPECT_EQ(jb["breakdown"]["at_best_f1"], pprnet::eval::to_json(lib));
+  EXPECT_EQ(jb["breakdown"]["at_best_f1"]["tp"], jb["best_F1"]["tp"]);
+  const Proc bt = run(base + " --breakdown");
+  EXPECT_EQ(bt.status, 0);
+  EXPECT_NE(bt.out.find("Where the AP is lost, every result:"), std::string::npos) << bt.out;
   // A missing folder: one error line, exit 1.
   const Proc e =
       run(bin.string() + " eval --gt /nonexistent_gt --results " + (dir / "results").string() +

@@ -337,6 +337,20 @@ EvalResult evaluate(const std::vector<SceneInput>& scenes, const PoseUtils& pu,
   return res;
 }
 
+std::vector<SceneInput> scenes_of_class(const std::vector<SceneInput>& scenes, int class_id) {
+  std::vector<SceneInput> sub;
+  for (const auto& s : scenes) {
+    SceneInput x;
+    x.name = s.name;
+    for (const auto& g : s.gt)
+      if (g.class_id == class_id) x.gt.push_back(g);
+    for (const auto& r : s.results)
+      if (r.class_id == class_id) x.results.push_back(r);
+    if (!x.gt.empty() || !x.results.empty()) sub.push_back(std::move(x));
+  }
+  return sub;
+}
+
 MultiClassEvalResult evaluate_multiclass(const std::vector<SceneInput>& scenes,
                                          const std::map<int, PoseUtils>& poseutils,
                                          const EvalOptions& opt) {
@@ -356,16 +370,7 @@ MultiClassEvalResult evaluate_multiclass(const std::vector<SceneInput>& scenes,
   }
   MultiClassEvalResult out;
   for (const auto& [c, pu] : poseutils) {
-    std::vector<SceneInput> sub;
-    for (const auto& s : scenes) {
-      SceneInput x;
-      x.name = s.name;
-      for (const auto& g : s.gt)
-        if (g.class_id == c) x.gt.push_back(g);
-      for (const auto& r : s.results)
-        if (r.class_id == c) x.results.push_back(r);
-      if (!x.gt.empty() || !x.results.empty()) sub.push_back(std::move(x));
-    }
+    const std::vector<SceneInput> sub = scenes_of_class(scenes, c);
     if (sub.empty()) continue;  // class absent from the whole dataset
     out.per_class.emplace(c, evaluate(sub, pu, opt));
   }

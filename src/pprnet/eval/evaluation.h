@@ -136,6 +136,9 @@ struct MultiClassEvalResult {
   std::map<int, EvalResult> per_class;
   double ap = 0, map = 0, f1 = 0, r99 = 0, r50 = 0;  ///< means over classes
 };
+/// The scenes holding an instance or a result of `class_id`, with only
+/// those (what evaluate_multiclass evaluates for that class).
+std::vector<SceneInput> scenes_of_class(const std::vector<SceneInput>& scenes, int class_id);
 MultiClassEvalResult evaluate_multiclass(const std::vector<SceneInput>& scenes,
                                          const std::map<int, PoseUtils>& poseutils,
                                          const EvalOptions& options = {});
