@@ -11,8 +11,8 @@
 //          time-to-AP curve); the round whose checkpoint scores best on
 //          validation is the model. The learning-rate schedule is fitted to
 //          the budget after the first round has measured the epoch time;
-//   tune   the inference settings (visibility threshold, cluster size) that
-//          score best on validation → OUT/inference.json;
+//   tune   the inference settings (visibility threshold, cluster size,
+//          instance score) that score best on validation → OUT/inference.json;
 //   eval   the model with those settings on the test heaps (Siléane
 //          protocol; empty-bin and no crop, with and without ICP) and its
 //          latency;
@@ -353,12 +353,46 @@ int epoch_lines(const fs::path& metrics) {
   return n;
 }
 
+/// The card's "where the AP is lost" lines from `pprnet eval --breakdown`
+/// (test heaps, empty-bin crop, at the best-F1 threshold): one row per
+/// class.
+std::string breakdown_section(const json& ev) {
+  std::vector<std::pair<std::string, json>> rows;
+  if (ev.contains("classes")) {
+    for (const auto& [c, e] : ev["classes"].items())
+      if (e.contains("breakdown")) rows.emplace_back("class " + c, e["breakdown"]["at_best_f1"]);
+  } else if (ev.contains("breakdown")) {
+    rows.emplace_back("all", ev["breakdown"]["at_best_f1"]);
+  }
+  if (rows.empty()) return {};
+  std::string md =
+      "\n## Where the AP is lost (test, empty-bin, at the best F1; `pprnet eval --breakdown`)\n\n"
+      "| | TP | false positives: orientation / position / duplicate / background / on hidden "
+      "parts | missed: pose off / position off / no instance | TP median centre error, angle |\n"
+      "|---|---|---|---|---|\n";
+  for (const auto& [name, b] : rows) {
+    const json& f = b["false_positives"];
+    const json& m = b["missed"];
+    auto num = [](const json& x) { return x.is_number() ? x.get<double>() : 0.0; };
+    md += fmt::format("| {} | {} | {} / {} / {} / {} / {} | {} / {} / {} | {:.2f} × threshold, "
+                      "{:.1f}° |\n",
+                      name, b["tp"].get<int>(), f["orientation"].get<int>(),
+                      f["position"].get<int>(), f["duplicate"].get<int>(),
+                      f["background"].get<int>(), f["orientation_hidden"].get<int>(),
+                      m["orientation"].get<int>(), m["position"].get<int>(),
+                      m["no_instance_occlusion_le_0.25"].get<int>() +
+                          m["no_instance_occlusion_gt_0.25"].get<int>(),
+                      num(b["tp_centre_error_median"]), num(b["tp_angle_deg_median"]));
+  }
+  return md;
+}
+
 /// `pprnet eval` of the predictions `pred` on the dataset `dir`: one
 /// poseutils.json, or for a mixed bin CLASS=FILE per class in the order of
 /// dataset.json's "classes" (the class ids of gt/ and of the model).
 std::vector<std::string> eval_args(const fs::path& dir, const fs::path& pred) {
   std::vector<std::string> a{"eval", "--gt", (dir / "gt").string(), "--results", pred.string(),
-                             "--json"};
+                             "--json", "--breakdown"};
   if (fs::exists(dir / "poseutils.json")) {
     a.insert(a.end(), {"--poseutils", (dir / "poseutils.json").string()});
     return a;
@@ -396,7 +430,7 @@ void Fit::stage_train() {
   const int steps_per_epoch = std::max(1, a_.train_scenes / (a_.batch * R));
   // Time kept for tune + eval + card: predictions of the validation grid and
   // of the test heaps (plain, ICP, no crop) at about 0.2 / 0.8 s per scene.
-  const double reserve = 120 + a_.val_scenes * 0.25 * 9 + a_.test_scenes * 1.5;
+  const double reserve = 120 + a_.val_scenes * 0.25 * 18 + a_.test_scenes * 1.5;
   st_["reserve_s"] = reserve;
   auto& rounds = st_["rounds"];
   int epochs_done = rounds.empty() ? 0 : rounds.back().value("epochs", 0);
@@ -515,21 +549,35 @@ void Fit::stage_tune() {
   json grid = st_.value("tune_grid", json::array());
   const double vis[] = {0.1, 0.2, 0.35};
   const int members[] = {10, 20, 40};
+  const char* scores[] = {"agreement", "visibility"};
+  // A point measured before a restart is kept (a grid written before the
+  // score was a choice holds visibility-scored points).
+  auto measured = [&](double v, int m, const std::string& sc) {
+    for (const auto& g : grid)
+      if (g["visibility_threshold"].get<double>() == v && g["min_members"].get<int>() == m &&
+          g.value("score", std::string("visibility")) == sc)
+        return true;
+    return false;
+  };
   size_t i = 0;
-  for (double v : vis)
-    for (int m : members) {
-      if (i++ < grid.size()) continue;  // measured before a restart
-      stage_ = fmt::format("tune {}/9", i);
-      const double ap = val_ap(ckpt, "tune",
-                               {"--visibility-threshold", fmt::format("{}", v), "--min-members",
-                                std::to_string(m)});
-      grid.push_back({{"visibility_threshold", v}, {"min_members", m}, {"val_ap", ap}});
-      st_["tune_grid"] = grid;
-      save();
-    }
+  for (const char* sc : scores)
+    for (double v : vis)
+      for (int m : members) {
+        ++i;
+        if (measured(v, m, sc)) continue;
+        stage_ = fmt::format("tune {}/18", i);
+        const double ap = val_ap(ckpt, "tune",
+                                 {"--visibility-threshold", fmt::format("{}", v), "--min-members",
+                                  std::to_string(m), "--score", sc});
+        grid.push_back(
+            {{"visibility_threshold", v}, {"min_members", m}, {"score", sc}, {"val_ap", ap}});
+        st_["tune_grid"] = grid;
+        save();
+      }
   json best = grid[0];
   for (const auto& g : grid)
     if (g["val_ap"].get<double>() > best["val_ap"].get<double>()) best = g;
+  if (!best.contains("score")) best["score"] = "visibility";
   st_["inference"] = best;
   st_["stage_s"]["tune"] = t.s();
   st_["stage"] = "eval";
@@ -550,10 +598,12 @@ void Fit::stage_eval() {
       (out_ / "inference.json").string(),
       {{"visibility_threshold", inf["visibility_threshold"]},
        {"min_members", inf["min_members"]},
+       {"score", inf.value("score", std::string("visibility"))},
        {"chosen_on", "validation heaps (seed " + std::to_string(a_.seed + 1) + "), Siléane AP"}});
   const std::vector<std::string> flags{
       "--visibility-threshold", fmt::format("{}", inf["visibility_threshold"].get<double>()),
-      "--min-members", std::to_string(inf["min_members"].get<int>())};
+      "--min-members", std::to_string(inf["min_members"].get<int>()), "--score",
+      inf.value("score", std::string("visibility"))};
   json ev = st_.value("eval", json::object());
   struct Run {
     const char* key;
@@ -644,6 +694,7 @@ void Fit::stage_card() {
                         std::stoul(c) < a_.parts.size() ? "`" + a_.parts[std::stoul(c)] + "`" : "",
                         e.value("AP", 0.0));
   }
+  if (ev.contains("empty-bin")) md += breakdown_section(ev["empty-bin"]);
   if (st_.contains("latency")) {
     const json& l = st_["latency"];
     md += fmt::format("\nLatency (`pprnet bench predict`, 5 test scenes): {:.0f} ms end to end per "
@@ -663,10 +714,10 @@ void Fit::stage_card() {
   const json& inf = st_["inference"];
   md += fmt::format(
       "\n## Inference settings (chosen on validation, `inference.json`)\n\n"
-      "`--visibility-threshold {} --min-members {}` (validation AP {:.3f}; grid of "
-      "visibility 0.1/0.2/0.35 × cluster size 10/20/40).\n",
+      "`--visibility-threshold {} --min-members {} --score {}` (validation AP {:.3f}; grid of "
+      "visibility 0.1/0.2/0.35 × cluster size 10/20/40 × score agreement/visibility).\n",
       inf["visibility_threshold"].get<double>(), inf["min_members"].get<int>(),
-      inf["val_ap"].get<double>());
+      inf.value("score", std::string("visibility")), inf["val_ap"].get<double>());
   md += fmt::format(
       "\n## Data and training\n\n"
       "Bulk heaps (`generate --pile bulk`, 1…{} parts, structured-light sensor, per-cycle "

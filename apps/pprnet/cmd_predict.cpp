@@ -167,6 +167,13 @@ void setup(CLI::App& root) {
   cmd->add_option("--min-members", c->opt.min_members, "Smallest instance, points")
       ->check(CLI::Range(int64_t{1}, pprnet::cli::kMaxPoints))
       ->capture_default_str();
+  cmd->add_option_function<std::string>(
+         "--score",
+         [c](const std::string& v) { c->opt.score = pprnet::cluster::parse_instance_score(v); },
+         "How detections are scored and ranked: agreement (visibility x points x vote "
+         "agreement, the default) | visibility (the reference's mean predicted visibility)")
+      ->check(CLI::IsMember({"agreement", "visibility"}))
+      ->default_str(pprnet::cluster::to_string(pprnet::cluster::ClusterOptions().score));
   cmd->add_option("--min-bin-freq", c->opt.min_bin_freq, "Mean-shift seeding bin count")
       ->capture_default_str();
   cmd->add_option("--num-points", c->opt.num_points, "Network points (0: the model's)")
@@ -196,6 +203,10 @@ void setup(CLI::App& root) {
         PPRNET_CHECK(c->opt.min_members >= 1 && c->opt.min_members <= pprnet::cli::kMaxPoints,
                      "{}: min_members {} out of range", inf.string(), c->opt.min_members);
         used.push_back(fmt::format("--min-members {}", c->opt.min_members));
+      }
+      if (cmd->count("--score") == 0 && j.contains("score")) {
+        c->opt.score = pprnet::cluster::parse_instance_score(j.at("score").get<std::string>());
+        used.push_back(fmt::format("--score {}", pprnet::cluster::to_string(c->opt.score)));
       }
       if (!used.empty() && !c->quiet)
         std::fprintf(stderr, "predict: the model's settings (%s): %s\n", inf.c_str(),

@@ -56,8 +56,12 @@ grep -q 'rotation output `6d`' "$T/model/README.md" || fail "the card does not n
   > "$T/out4" 2> "$T/err4" || fail "predict with the fitted model failed: $(tail -3 "$T/err4")"
 grep -q "the model's settings" "$T/err4" || fail "predict did not use inference.json: $(cat "$T/err4")"
 "$EXE" predict --model "$T/model/model.ckpt" --dataset "$T/work/test" --out "$T/pred2" \
-  --visibility-threshold 0.3 --min-members 5 > "$T/out5" 2> "$T/err5" || fail "predict failed"
+  --visibility-threshold 0.3 --min-members 5 --score visibility > "$T/out5" 2> "$T/err5" || fail "predict failed"
 ! grep -q "the model's settings" "$T/err5" || fail "inference.json overrode given options"
+# The instance score is one of the tuned settings, in inference.json and on the card.
+grep -Eq '"score": "(agreement|visibility)"' "$T/model/inference.json" || fail "no score in inference.json: $(cat "$T/model/inference.json")"
+grep -q -- "--score" "$T/err4" || fail "predict did not take the score from inference.json: $(cat "$T/err4")"
+grep -q "Where the AP is lost" "$T/model/README.md" || fail "the card has no breakdown"
 
 # 3. A changed option is refused, naming it; the finished fit is untouched.
 if "$EXE" "${ARGS[@]}" --seed 7 > "$T/out3" 2> "$T/err3"; then

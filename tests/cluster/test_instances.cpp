@@ -109,13 +109,16 @@ TEST(ClusterInstances, RecoversPosesOfSymmetricPile) {
       EXPECT_LT((in.pose.t - s.votes.object_centres[k]).norm(), 0.002) << "seed " << seed;
       EXPECT_LT(angle_mod(in.pose.R, s.truth_R[k], sym.group), 1.0 * kDeg) << "seed " << seed;
       EXPECT_TRUE(pprnet::is_rotation(in.pose.R, 1e-9));
-      // Score = mean visibility of the members; members pass the filter.
+      // Mean visibility of the members; members pass the filter; the
+      // (agreement) score is at most the mean visibility.
       double v = 0;
       for (int64_t i : in.members) {
         EXPECT_GE(s.vis[i], pc::ClusterOptions().visibility_threshold);
         v += s.vis[i];
       }
-      EXPECT_NEAR(in.score, v / in.members.size(), 1e-9);
+      EXPECT_NEAR(in.mean_visibility, v / in.members.size(), 1e-9);
+      EXPECT_GT(in.score, 0.0);
+      EXPECT_LE(in.score, in.mean_visibility);
       EXPECT_EQ(in.num_members, static_cast<int64_t>(in.members.size()));
       EXPECT_TRUE(std::is_sorted(in.members.begin(), in.members.end()));
       if (j > 0) {
@@ -225,4 +228,68 @@ TEST(ClusterInstances, BadInputThrows) {
   for (size_t i = 0; i < s.vis.size(); ++i)
     if (s.votes.truth[i] == 0) s.rot[9 * i] = std::nanf("");
   EXPECT_THROW(pc::cluster_instances(s.view(), {}, classes), pprnet::Error);
+}
+
+// The agreement score (InstanceScore::Agreement): with perfectly agreeing
+// votes it is v̄·sqrt(n/N); spread centres or rotations lower it; the
+// reference's score is the mean visibility whatever the spread.
+TEST(ClusterInstances, AgreementScoreRewardsCompactVotesAndMoreVoters) {
+  const int64_t N = 400;
+  std::vector<float> centres(3 * N), rot(9 * N), vis(N, 0.8f);
+  std::mt19937 rng(5);
+  std::normal_distribution<double> nd(0.0, 1.0);
+  // Points 0..99: one mode, votes exactly (0,0,1), identity. 100..199: a
+  // second, centres spread 4 mm, rotations ±10° about random axes.
+  // 200..399: a third like the first, twice the voters.
+  for (int64_t i = 0; i < N; ++i) {
+    const bool spread = i >= 100 && i < 200;
+    const Vec3 base = i < 100 ? Vec3(0, 0, 1) : i < 200 ? Vec3(0.2, 0, 1) : Vec3(-0.2, 0, 1);
+    const Vec3 c = spread ? Vec3(base + Vec3(nd(rng), nd(rng), nd(rng)) * 0.004) : base;
+    Mat3 R = Mat3::Identity();
+    if (spread)
+      R = pprnet::axis_angle(Vec3(nd(rng), nd(rng), nd(rng)).normalized(), 10 * kDeg * nd(rng));
+    for (int a = 0; a < 3; ++a) centres[3 * i + a] = static_cast<float>(c[a]);
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 3; ++k) rot[9 * i + 3 * r + k] = static_cast<float>(R(r, k));
+  }
+  pc::PointPredictions p;
+  p.num_points = N;
+  p.centres = centres.data();
+  p.rotations = rot.data();
+  p.visibility = vis.data();
+  pc::ClassSymmetry cls;
+  cls.bandwidth = 0.02;
+  cls.diameter = 0.1;
+  auto mode_of = [](int64_t from, int64_t to) {
+    pc::Mode m;
+    for (int64_t i = from; i < to; ++i) m.members.push_back(i);
+    return m;
+  };
+  pc::ClusterOptions agree;
+  ASSERT_EQ(agree.score, pc::InstanceScore::Agreement);  // the default
+  pc::ClusterOptions plain;
+  plain.score = pc::InstanceScore::Visibility;
+  const auto tight = pc::average_mode(p, mode_of(0, 100), cls, agree);
+  const auto loose = pc::average_mode(p, mode_of(100, 200), cls, agree);
+  const auto big = pc::average_mode(p, mode_of(200, 400), cls, agree);
+  EXPECT_NEAR(tight.centre_spread, 0.0, 1e-6);
+  EXPECT_NEAR(tight.rotation_spread, 0.0, 1e-5);
+  EXPECT_NEAR(tight.score, 0.8 * std::sqrt(100.0 / 400.0), 1e-5);
+  EXPECT_NEAR(big.score, 0.8 * std::sqrt(200.0 / 400.0), 1e-5);
+  EXPECT_GT(loose.centre_spread, 0.004);
+  EXPECT_GT(loose.rotation_spread, 0.05);
+  EXPECT_LT(loose.score, 0.5 * tight.score);
+  EXPECT_GT(loose.score, 0.0);
+  // The reference's score ignores both.
+  EXPECT_NEAR(pc::average_mode(p, mode_of(100, 200), cls, plain).score, 0.8, 1e-6);
+  EXPECT_NEAR(pc::average_mode(p, mode_of(200, 400), cls, plain).score, 0.8, 1e-6);
+  // Names.
+  EXPECT_EQ(pc::parse_instance_score("visibility"), pc::InstanceScore::Visibility);
+  EXPECT_STREQ(pc::to_string(pc::parse_instance_score("agreement")), "agreement");
+  try {
+    pc::parse_instance_score("best");
+    FAIL() << "no throw";
+  } catch (const pprnet::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("visibility or agreement"), std::string::npos);
+  }
 }

@@ -214,7 +214,9 @@ TEST_F(InferTest, SameInstancesAsClusterInstances) {
     co.mean_shift.bandwidth = o.bandwidth;
     co.mean_shift.min_bin_freq = o.min_bin_freq;
     co.min_members = o.min_members;
-    const auto ref = cluster::cluster_instances(s.view(), co, {classes[0].symmetry});
+    cluster::ClassSymmetry cs = classes[0].symmetry;
+    cs.diameter = classes[0].diameter;  // the agreement score's length scale, as detect sets it
+    const auto ref = cluster::cluster_instances(s.view(), co, {cs});
     ASSERT_EQ(r.detections.size(), ref.size()) << name;
     for (size_t k = 0; k < ref.size(); ++k) {
       EXPECT_EQ(r.detections[k].members, ref[k].members);

@@ -371,7 +371,8 @@ TEST(ServeHardening, MalformedRequestsGet400NotA500) {
     EXPECT_TRUE(st >= 400 && st < 500) << st << " for " << req << "\n" << r.last;
   }
   // No usable point: zero detections and a warning, as a crop that leaves none.
-  for (const json& none : {json{{"points", json::array()}}, json{{"points", {{1e300, 1e300, 1e300}}}}}) {
+  for (const json& none : {json{{"points", json::array()}}, json{{"points", {{1e300, 1e300, 1e300}}}},
+                           json{{"points", json::array()}, {"options", {{"score", "visibility"}}}}}) {
     auto r = s.client().Post("/predict", none.dump(), "application/json");
     ASSERT_TRUE(r);
     EXPECT_EQ(r->status, 200) << r->body;
@@ -382,6 +383,8 @@ TEST(ServeHardening, MalformedRequestsGet400NotA500) {
       json{{"points", {{1, 2, "a"}}}},
       json{{"points", {{0, 0, 1}}}, {"options", {{"min_members", -5}}}},
       json{{"points", {{0, 0, 1}}}, {"options", {{"bandwidth", -1}}}},
+      json{{"points", {{0, 0, 1}}}, {"options", {{"score", "best"}}}},
+      json{{"points", {{0, 0, 1}}}, {"options", {{"score", 1}}}},
       json{{"points", {{0, 0, 1}}}, {"options", {{"visibility_threshold", "high"}}}},
       json{{"points", {{0, 0, 1}}}, {"options", 3}},
       json{{"points", {{0, 0, 1}}}, {"camera", {{"width", 64}}}},

@@ -20,6 +20,16 @@ void ClusterOptions::validate() const {
                rotation.trim_fraction);
 }
 
+const char* to_string(InstanceScore s) {
+  return s == InstanceScore::Visibility ? "visibility" : "agreement";
+}
+
+InstanceScore parse_instance_score(const std::string& name) {
+  if (name == "visibility") return InstanceScore::Visibility;
+  if (name == "agreement") return InstanceScore::Agreement;
+  fail("instance score '{}': expected visibility or agreement", name);
+}
+
 namespace {
 
 void check_predictions(const PointPredictions& p, const char* who) {
@@ -102,7 +112,28 @@ Instance average_mode(const PointPredictions& p, const Mode& mode, const ClassSy
   inst.pose.R = o.symmetry_aware ? average_rotations(Rs, cls.symmetry, cls.Lambda, w, o.rotation)
                                  : quaternion_average(Rs, w);
   inst.mean_visibility = vis / cnt;
+  // How tightly the votes agree (instances.h): RMS centre distance, median
+  // rotation distance (finite groups in units of ‖Λ‖_F: about radians).
+  double ss = 0;
+  std::vector<double> rd(mode.members.size());
+  const double lambda_norm = cls.symmetry.is_revolution() ? 1.0 : cls.Lambda.norm();
+  for (size_t k = 0; k < mode.members.size(); ++k) {
+    const int64_t i = mode.members[k];
+    ss += (Vec3(p.centres[3 * i], p.centres[3 * i + 1], p.centres[3 * i + 2]) - inst.pose.t)
+              .squaredNorm();
+    rd[k] = symmetric_rotation_distance(Rs[k], inst.pose.R, cls.symmetry, cls.Lambda) / lambda_norm;
+  }
+  inst.centre_spread = std::sqrt(ss / cnt);
+  std::nth_element(rd.begin(), rd.begin() + static_cast<std::ptrdiff_t>(rd.size() / 2), rd.end());
+  inst.rotation_spread = rd[rd.size() / 2];
   inst.score = inst.mean_visibility;
+  if (o.score == InstanceScore::Agreement) {
+    const double bw = cls.bandwidth > 0 ? cls.bandwidth : o.mean_shift.bandwidth;
+    const double d = cls.diameter > 0 ? cls.diameter : 1.7 * bw;
+    PPRNET_CHECK(d > 0 && std::isfinite(d), "average_mode: no length scale for the agreement score");
+    inst.score *= std::sqrt(cnt / static_cast<double>(std::max<int64_t>(p.num_points, 1))) *
+                  std::exp(-inst.centre_spread / (0.1 * d) - inst.rotation_spread / 0.2);
+  }
   return inst;
 }
 

@@ -30,6 +30,7 @@
 #include "pprnet/geometry/types.h"
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 namespace pprnet::cluster {
@@ -53,7 +54,32 @@ struct ClassSymmetry {
   /// Mean-shift bandwidth for this class, metres; 0 = ClusterOptions's.
   /// See bandwidth_for_diameter() for the rule the reference's 40 mm follows.
   double bandwidth = 0;
+  /// The part's diameter, metres: the length scale of the agreement score
+  /// (InstanceScore::Agreement); 0 = 1.7 × the bandwidth used (the default
+  /// bandwidth is 0.17 × the diameter).
+  double diameter = 0;
 };
+
+/// How an instance is scored (the order detections are ranked in, which
+/// the AP measures).
+enum class InstanceScore {
+  /// The reference's: mean predicted visibility of the members.
+  Visibility,
+  /// pprnet's default: visibility × how many points voted × how well their
+  /// votes agree (the PPR-Net++ idea of trusting compact votes, as a score):
+  ///   score = v̄ · sqrt(n / N) · exp(−σ_t / (0.1 d) − σ_R / 0.2)
+  /// with v̄ the mean member visibility, n the members of N network points,
+  /// σ_t the members' RMS centre distance from t (metres), d the class
+  /// diameter, σ_R the median rotation distance of their votes from R
+  /// (Instance::rotation_spread, about radians). In [0, 1]. On validation
+  /// heaps (docs/inference.md, "Scoring"): T-pipe AP 0.710 → 0.741, mixed
+  /// bin mean per class 0.347 → 0.391; the constants sit on a plateau
+  /// (±0.003 AP for each halved or doubled).
+  Agreement,
+};
+/// "visibility" | "agreement"; parse throws pprnet::Error naming the choices.
+const char* to_string(InstanceScore s);
+InstanceScore parse_instance_score(const std::string& name);
 
 /// The instance stage's settings. The defaults are pprnet's, chosen on the
 /// shipped models' validation heaps (fast preset, 4096 points); the
@@ -76,6 +102,8 @@ struct ClusterOptions {
   }();
   /// Modes with fewer assigned points are not reported (>= 1; reference: 1).
   int64_t min_members = 20;
+  /// The instances' score (reference: Visibility).
+  InstanceScore score = InstanceScore::Agreement;
   /// false: the reference's symmetry-ignoring quaternion average.
   bool symmetry_aware = true;
   /// Weight member rotations by their predicted visibility, clamped to
@@ -100,10 +128,16 @@ struct Instance {
   std::vector<int64_t> members;  ///< indices into the predictions (ascending)
   Pose pose;                     ///< object -> input frame: t = mean member centre, R = average
   Vec3 mode = Vec3::Zero();      ///< the mean-shift mode, metres
-  double score = 0;              ///< = mean_visibility (later stages may re-score)
+  double score = 0;              ///< ClusterOptions::score (later stages may re-score)
   double mean_visibility = 0;    ///< mean predicted visibility of the members
   int64_t num_members = 0;       ///< members.size()
   int64_t support = 0;           ///< the mode's mean-shift support (ties in the order)
+  /// Agreement of the votes: RMS distance of the member centres from t
+  /// (metres), and the median symmetry-aware distance of the member
+  /// rotations from R (symmetric_rotation_distance; finite groups divided
+  /// by ‖Λ‖_F, so both kinds are about radians for small errors).
+  double centre_spread = 0;
+  double rotation_spread = 0;
 };
 
 /// A mean-shift mode of one class and the points assigned to it.

@@ -89,6 +89,7 @@ cluster::ClusterOptions PredictOptions::cluster_options() const {
   c.min_members = min_members;
   c.weight_by_visibility = rotation_visibility_weights;
   c.rotation.trim_fraction = rotation_trim;
+  c.score = score;
   return c;
 }
 
@@ -105,6 +106,7 @@ std::vector<cluster::ClassSymmetry> cluster_classes(const std::vector<ClassInfo>
     cluster::ClassSymmetry s = c.symmetry;
     s.bandwidth = o.bandwidth > 0 ? o.bandwidth
                                   : cluster::bandwidth_for_diameter(c.diameter, o.bandwidth_factor);
+    s.diameter = c.diameter;
     out.push_back(s);
   }
   return out;
@@ -120,6 +122,8 @@ std::vector<Detection> to_detections(const std::vector<cluster::Instance>& insta
     d.class_name = classes[static_cast<size_t>(in.class_id)].name;
     d.members = in.members;
     d.num_points = in.num_members;
+    d.centre_spread = in.centre_spread;
+    d.rotation_spread = in.rotation_spread;
     d.T_cam_obj = in.pose;
     d.visibility = in.mean_visibility;
     d.score = in.score;
@@ -269,6 +273,8 @@ std::vector<ScoredPose> to_result_entries(const PredictResult& r) {
     e.extra["class_name"] = d.class_name;
     e.extra["num_points"] = d.num_points;
     e.extra["visibility"] = d.visibility;
+    e.extra["centre_spread"] = d.centre_spread;
+    e.extra["rotation_spread"] = d.rotation_spread;
     e.extra["R_cam"] = io::to_json(d.T_cam_obj.R);
     e.extra["t_cam"] = io::to_json(d.T_cam_obj.t);
     e.extra["pick_rank"] = d.pick_rank;

@@ -107,6 +107,8 @@ struct PredictOptions {
   double rotation_trim = cluster::ClusterOptions().rotation.trim_fraction;
   /// Modes with fewer members are dropped (≥ 1).
   int64_t min_members = cluster::ClusterOptions().min_members;
+  /// How detections are scored and ranked (cluster::InstanceScore).
+  cluster::InstanceScore score = cluster::ClusterOptions().score;
   /// ICP refinement (needs each class's mesh).
   bool icp = false;
   /// Defaults: registration's, but only camera-facing model samples pair
@@ -168,9 +170,11 @@ struct Detection {
   std::string class_name;
   Pose T_cam_obj;                ///< object → camera
   Pose T_world_obj;              ///< object → world (= T_world_cam · T_cam_obj)
-  double score = 0;              ///< = mean predicted visibility of the members
+  double score = 0;              ///< PredictOptions::score (default: visibility × agreement)
   double visibility = 0;         ///< mean predicted visibility of the members
   int64_t num_points = 0;        ///< member points (of the network's N points)
+  double centre_spread = 0;      ///< metres: cluster::Instance::centre_spread
+  double rotation_spread = 0;    ///< cluster::Instance::rotation_spread
   std::vector<int64_t> members;  ///< indices into PredictResult::points, ascending
   bool refined = false;          ///< ICP ran and its pose was kept
   double icp_fitness = 0;        ///< when ICP ran
