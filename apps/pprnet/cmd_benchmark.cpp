@@ -21,6 +21,7 @@ struct Args {
   double strict = 0.02;
   bool no_icp = false, no_ppf = false, json = false, quiet = false, recomputed = false;
   int threads = 0;
+  std::string score = "agreement";
 };
 
 void run(const Args& a) {
@@ -42,6 +43,7 @@ void run(const Args& a) {
   o.ppf = !a.no_ppf;
   o.input_occlusion = !a.recomputed;
   o.threads = a.threads;
+  o.predict.score = pprnet::cluster::parse_instance_score(a.score);
   o.progress = !a.quiet;
   std::stringstream ss(a.crops);
   for (std::string item; std::getline(ss, item, ',');) {
@@ -90,6 +92,10 @@ void setup(CLI::App& root) {
   cmd->add_flag("--no-icp", a->no_icp, "Skip the runs with ICP");
   cmd->add_flag("--no-ppf", a->no_ppf, "Skip the PPF baseline");
   cmd->add_option("--threads", a->threads, "Torch threads (0: default)")->capture_default_str();
+  cmd->add_option("--score", a->score,
+                  "How pprnet's detections are scored: agreement | visibility (the reference's)")
+      ->check(CLI::IsMember({"agreement", "visibility"}))
+      ->capture_default_str();
   cmd->add_flag("--json", a->json, "Print the report as JSON");
   cmd->add_flag("--quiet", a->quiet, "No progress lines");
   cmd->callback([a] { run(*a); });

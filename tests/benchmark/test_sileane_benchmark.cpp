@@ -76,6 +76,7 @@ TEST(SileaneBenchmark, ScoresPooledPerSeedAndStrict) {
 TEST(SileaneBenchmark, TableHasOurRowsBesideThePublishedFigures) {
   SileaneBenchmarkReport r;
   r.model = "bunny.ckpt";
+  r.score = "agreement";
   r.piles = 11;
   r.seeds = 3;
   r.scenes = 33;
@@ -99,7 +100,9 @@ TEST(SileaneBenchmark, TableHasOurRowsBesideThePublishedFigures) {
   }
   EXPECT_NE(t.find("23.4 mm"), std::string::npos) << t;
   EXPECT_NE(t.find("AP (0.02 d)"), std::string::npos) << t;
+  EXPECT_NE(t.find("scored by agreement"), std::string::npos) << t;
   const auto j = to_json(r);
+  EXPECT_EQ(j["score"], "agreement");
   EXPECT_EQ(j["rows"][0]["ap"].get<double>(), 0.6543);
   EXPECT_EQ(j["published"].size(), published_sileane_bunny().size());
   // The published table of the issue.

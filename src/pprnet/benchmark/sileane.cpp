@@ -173,6 +173,7 @@ SileaneBenchmarkReport run_sileane_benchmark(const SileaneBenchmarkOptions& opt)
 
   SileaneBenchmarkReport rep;
   rep.model = opt.model;
+  rep.score = cluster::to_string(opt.predict.score);
   rep.seeds = opt.seeds;
   rep.input_occlusion = opt.input_occlusion;
   const std::vector<std::string> prefixes = render_piles(opt, scenes_dir, &rep.piles);
@@ -271,10 +272,10 @@ std::string format_table(const SileaneBenchmarkReport& r) {
   std::string s = fmt::format(
       "Siléane bunny piles: {} piles x {} noise seeds = {} scenes, {} instances to find "
       "(occlusion <= 0.5, {}); threshold {:.1f} mm (0.1 x diameter), strict {:.1f} mm\n"
-      "model: {}\n\n",
+      "model: {}, detections scored by {}\n\n",
       r.piles, r.seeds, r.scenes, r.to_find,
       r.input_occlusion ? "the gt files' own occlusion rates" : "occlusion rates of our renders",
-      r.threshold * 1000, r.strict_threshold * 1000, r.model);
+      r.threshold * 1000, r.strict_threshold * 1000, r.model, r.score);
   s += fmt::format(
       "| method | crop | AP (0.1 d) | per seed (mean ± sd) | AP ({:.2g} d) | ms / scene |\n",
       r.threshold > 0 ? 0.1 * r.strict_threshold / r.threshold : 0.0);
@@ -314,6 +315,7 @@ nlohmann::json to_json(const SileaneBenchmarkReport& r) {
                    {"threshold_factor", p.threshold_factor},
                    {"source", p.source}});
   return {{"model", r.model},
+          {"score", r.score},
           {"piles", r.piles},
           {"seeds", r.seeds},
           {"scenes", r.scenes},
