@@ -22,6 +22,7 @@ struct Args {
   bool no_icp = false, no_ppf = false, json = false, quiet = false, recomputed = false;
   int threads = 0;
   std::string score = "agreement";
+  int64_t passes = pprnet::infer::PredictOptions().network_passes;
 };
 
 void run(const Args& a) {
@@ -44,6 +45,7 @@ void run(const Args& a) {
   o.input_occlusion = !a.recomputed;
   o.threads = a.threads;
   o.predict.score = pprnet::cluster::parse_instance_score(a.score);
+  o.predict.network_passes = a.passes;
   o.progress = !a.quiet;
   std::stringstream ss(a.crops);
   for (std::string item; std::getline(ss, item, ',');) {
@@ -95,6 +97,10 @@ void setup(CLI::App& root) {
   cmd->add_option("--score", a->score,
                   "How pprnet's detections are scored: agreement | visibility (the reference's)")
       ->check(CLI::IsMember({"agreement", "visibility"}))
+      ->capture_default_str();
+  cmd->add_option("--passes", a->passes,
+                  "Test-time samples of the network's points, all voting (predict --passes)")
+      ->check(CLI::Range(int64_t{1}, int64_t{64}))
       ->capture_default_str();
   cmd->add_flag("--json", a->json, "Print the report as JSON");
   cmd->add_flag("--quiet", a->quiet, "No progress lines");

@@ -179,6 +179,11 @@ void setup(CLI::App& root) {
   cmd->add_option("--num-points", c->opt.num_points, "Network points (0: the model's)")
       ->check(CLI::Range(int64_t{0}, pprnet::cli::kMaxPoints))
       ->capture_default_str();
+  cmd->add_option("--passes", c->opt.network_passes,
+                  "Test-time sampling: run the network on this many independent samples of "
+                  "--num-points points and let all of them vote")
+      ->check(CLI::Range(int64_t{1}, int64_t{64}))
+      ->capture_default_str();
   cmd->add_option("--seed", c->opt.seed, "Resampling seed")
       ->check(pprnet::cli::seed_check())
       ->capture_default_str();

@@ -77,6 +77,7 @@ TEST(SileaneBenchmark, TableHasOurRowsBesideThePublishedFigures) {
   SileaneBenchmarkReport r;
   r.model = "bunny.ckpt";
   r.score = "agreement";
+  r.network_passes = 4;
   r.piles = 11;
   r.seeds = 3;
   r.scenes = 33;
@@ -100,9 +101,10 @@ TEST(SileaneBenchmark, TableHasOurRowsBesideThePublishedFigures) {
   }
   EXPECT_NE(t.find("23.4 mm"), std::string::npos) << t;
   EXPECT_NE(t.find("AP (0.02 d)"), std::string::npos) << t;
-  EXPECT_NE(t.find("scored by agreement"), std::string::npos) << t;
+  EXPECT_NE(t.find("4 network pass(es), detections scored by agreement"), std::string::npos) << t;
   const auto j = to_json(r);
   EXPECT_EQ(j["score"], "agreement");
+  EXPECT_EQ(j["network_passes"], 4);
   EXPECT_EQ(j["rows"][0]["ap"].get<double>(), 0.6543);
   EXPECT_EQ(j["published"].size(), published_sileane_bunny().size());
   // The published table of the issue.

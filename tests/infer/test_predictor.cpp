@@ -240,7 +240,7 @@ TEST_F(InferTest, PredictorRunsEveryStageAndWritesReadableResults) {
   o.icp = true;
   const auto depth = ds.read_depth(scene);
   const PredictResult r = p.predict_depth(depth, ds.camera(), o);
-  EXPECT_EQ(r.points.size(), static_cast<size_t>(p.config().npoints));
+  EXPECT_EQ(r.points.size(), static_cast<size_t>(o.network_passes * p.config().npoints));
   EXPECT_EQ(r.point_detection.size(), r.points.size());
   EXPECT_GT(r.cloud_points, 0);
   ASSERT_FALSE(r.detections.empty());
@@ -314,6 +314,40 @@ TEST_F(InferTest, SameSeedSameResult) {
   ASSERT_EQ(a.detections.size(), b.detections.size());
   for (size_t k = 0; k < a.detections.size(); ++k)
     EXPECT_EQ(a.detections[k].T_cam_obj.t, b.detections[k].T_cam_obj.t);
+}
+
+// Test-time sampling: K samples run as one batch give each sample's own
+// outputs; predict_cloud votes with K × N points, sample k drawn with seed + k.
+TEST_F(InferTest, NetworkPassesBatchSamplesAndEveryPassVotes) {
+  const Predictor p(model_);
+  const data::SileaneDataset ds(data_);
+  const auto depth = ds.read_depth(ds.scene_names()[1]);
+  PredictOptions one = permissive();
+  one.network_passes = 1;
+  const auto a = p.predict_depth(depth, ds.camera(), one);
+  PredictOptions three = permissive();
+  three.network_passes = 3;
+  const auto b = p.predict_depth(depth, ds.camera(), three);
+  ASSERT_EQ(b.points.size(), 3 * a.points.size());
+  for (size_t i = 0; i < a.points.size(); ++i) ASSERT_EQ(b.points[i], a.points[i]);  // pass 0 = seed
+  one.seed = 2;
+  const auto c = p.predict_depth(depth, ds.camera(), one);
+  for (size_t i = 0; i < c.points.size(); ++i)
+    ASSERT_EQ(b.points[2 * a.points.size() + i], c.points[i]);  // pass 2 = seed + 2
+  EXPECT_FALSE(b.detections.empty());
+
+  // One batch of three copies = the sample alone, three times.
+  PointSet x(a.points.begin(), a.points.end()), xxx;
+  for (int k = 0; k < 3; ++k) xxx.insert(xxx.end(), x.begin(), x.end());
+  const NetworkPredictions single = p.run_network(x), batch = p.run_network(xxx, 3);
+  ASSERT_EQ(batch.centres.size(), 3 * single.centres.size());
+  for (size_t k = 0; k < 3; ++k)
+    for (size_t i = 0; i < single.centres.size(); ++i)
+      ASSERT_NEAR(batch.centres[k * single.centres.size() + i], single.centres[i], 1e-5);
+  EXPECT_THROW(p.run_network(x, 7), Error);  // 64 points do not split into 7
+  PredictOptions bad = permissive();
+  bad.network_passes = 0;
+  EXPECT_THROW(p.predict_depth(depth, ds.camera(), bad), Error);
 }
 
 TEST_F(InferTest, DatasetPredictionWritesOneFilePerScene) {

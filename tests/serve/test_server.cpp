@@ -134,7 +134,7 @@ TEST_F(ServerTest, JsonDepthRequestGivesDetections) {
   ASSERT_TRUE(j.at("detections").is_array());
   EXPECT_FALSE(j.at("detections").empty());
   EXPECT_TRUE(j.at("timings_ms").contains("end_to_end_ms"));
-  EXPECT_EQ(j.at("num_points"), 64);
+  EXPECT_EQ(j.at("num_points"), 64 * infer::PredictOptions().network_passes);  // every pass
   // The entries are Siléane result entries.
   EXPECT_NO_THROW(io::results_from_json(j.at("detections"), "reply"));
 

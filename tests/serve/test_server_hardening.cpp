@@ -372,7 +372,8 @@ TEST(ServeHardening, MalformedRequestsGet400NotA500) {
   }
   // No usable point: zero detections and a warning, as a crop that leaves none.
   for (const json& none : {json{{"points", json::array()}}, json{{"points", {{1e300, 1e300, 1e300}}}},
-                           json{{"points", json::array()}, {"options", {{"score", "visibility"}}}}}) {
+                           json{{"points", json::array()},
+                                {"options", {{"score", "visibility"}, {"passes", 2}}}}}) {
     auto r = s.client().Post("/predict", none.dump(), "application/json");
     ASSERT_TRUE(r);
     EXPECT_EQ(r->status, 200) << r->body;
@@ -385,6 +386,8 @@ TEST(ServeHardening, MalformedRequestsGet400NotA500) {
       json{{"points", {{0, 0, 1}}}, {"options", {{"bandwidth", -1}}}},
       json{{"points", {{0, 0, 1}}}, {"options", {{"score", "best"}}}},
       json{{"points", {{0, 0, 1}}}, {"options", {{"score", 1}}}},
+      json{{"points", {{0, 0, 1}}}, {"options", {{"passes", 0}}}},
+      json{{"points", {{0, 0, 1}}}, {"options", {{"passes", 1.5}}}},
       json{{"points", {{0, 0, 1}}}, {"options", {{"visibility_threshold", "high"}}}},
       json{{"points", {{0, 0, 1}}}, {"options", 3}},
       json{{"points", {{0, 0, 1}}}, {"camera", {{"width", 64}}}},

@@ -174,6 +174,7 @@ SileaneBenchmarkReport run_sileane_benchmark(const SileaneBenchmarkOptions& opt)
   SileaneBenchmarkReport rep;
   rep.model = opt.model;
   rep.score = cluster::to_string(opt.predict.score);
+  rep.network_passes = opt.predict.network_passes;
   rep.seeds = opt.seeds;
   rep.input_occlusion = opt.input_occlusion;
   const std::vector<std::string> prefixes = render_piles(opt, scenes_dir, &rep.piles);
@@ -272,10 +273,10 @@ std::string format_table(const SileaneBenchmarkReport& r) {
   std::string s = fmt::format(
       "Siléane bunny piles: {} piles x {} noise seeds = {} scenes, {} instances to find "
       "(occlusion <= 0.5, {}); threshold {:.1f} mm (0.1 x diameter), strict {:.1f} mm\n"
-      "model: {}, detections scored by {}\n\n",
+      "model: {}, {} network pass(es), detections scored by {}\n\n",
       r.piles, r.seeds, r.scenes, r.to_find,
       r.input_occlusion ? "the gt files' own occlusion rates" : "occlusion rates of our renders",
-      r.threshold * 1000, r.strict_threshold * 1000, r.model, r.score);
+      r.threshold * 1000, r.strict_threshold * 1000, r.model, r.network_passes, r.score);
   s += fmt::format(
       "| method | crop | AP (0.1 d) | per seed (mean ± sd) | AP ({:.2g} d) | ms / scene |\n",
       r.threshold > 0 ? 0.1 * r.strict_threshold / r.threshold : 0.0);
@@ -316,6 +317,7 @@ nlohmann::json to_json(const SileaneBenchmarkReport& r) {
                    {"source", p.source}});
   return {{"model", r.model},
           {"score", r.score},
+          {"network_passes", r.network_passes},
           {"piles", r.piles},
           {"seeds", r.seeds},
           {"scenes", r.scenes},

@@ -107,6 +107,7 @@ struct MethodScore {
 struct SileaneBenchmarkReport {
   std::string model;
   std::string score;  ///< how pprnet's detections were scored (cluster::InstanceScore)
+  int64_t network_passes = 1;  ///< test-time samples (infer::PredictOptions::network_passes)
   int piles = 0, seeds = 0, scenes = 0;
   int to_find = 0;              ///< instances with occlusion ≤ 0.5, over every render
   bool input_occlusion = true;  ///< rates of the input gt files (else recomputed)

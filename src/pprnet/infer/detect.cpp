@@ -64,6 +64,8 @@ void PredictOptions::validate() const {
   PPRNET_CHECK(min_bin_freq >= 1, "PredictOptions.min_bin_freq must be >= 1, got {}", min_bin_freq);
   PPRNET_CHECK(min_members >= 1, "PredictOptions.min_members must be >= 1, got {}", min_members);
   PPRNET_CHECK(num_points >= 0, "PredictOptions.num_points must be >= 0, got {}", num_points);
+  PPRNET_CHECK(network_passes >= 1 && network_passes <= 64,
+               "PredictOptions.network_passes must be in [1, 64], got {}", network_passes);
   PPRNET_CHECK(icp_min_fitness >= 0 && icp_min_fitness <= 1,
                "PredictOptions.icp_min_fitness must be in [0, 1], got {}", icp_min_fitness);
   PPRNET_CHECK(rotation_trim > 0 && rotation_trim <= 1,

@@ -145,6 +145,15 @@ struct PredictOptions {
   int64_t num_points = 0;
   /// Seed of the random resampling to num_points (predictor.h only).
   uint64_t seed = 0;
+  /// Test-time sampling (predictor.h only): the network runs on this many
+  /// independent samples of num_points points (seeds seed, seed + 1, ...;
+  /// one batch) and every sample's points vote; min_members and
+  /// min_bin_freq are per pass (scaled by it). Default 4, chosen on the
+  /// validation heaps (docs/inference.md, "Test-time sampling"): T-pipe AP
+  /// 0.741 / 0.771 / 0.785 / 0.796 / 0.799 and mixed bin 0.391 / 0.404 /
+  /// 0.408 / 0.415 / 0.416 for 1 / 2 / 3 / 4 / 6 passes, at 1 / 2 / 3 / 4 / 6
+  /// × the network time.
+  int64_t network_passes = 4;
 
   /// Throws pprnet::Error naming the first invalid field.
   void validate() const;

@@ -118,15 +118,18 @@ const model::NetConfig& Predictor::config() const { return impl_->config; }
 const std::vector<ClassInfo>& Predictor::classes() const { return impl_->classes; }
 const std::string& Predictor::model_path() const { return impl_->path; }
 
-NetworkPredictions Predictor::run_network(const PointSet& points) const {
+NetworkPredictions Predictor::run_network(const PointSet& points, int64_t passes) const {
   const int64_t n = static_cast<int64_t>(points.size());
   PPRNET_CHECK(n >= 1, "run_network: need N >= 1 points, got none");
+  PPRNET_CHECK(passes >= 1 && n % passes == 0,
+               "run_network: {} points do not split into {} samples of equal size", n, passes);
   NetworkPredictions out;
   out.points = points;
   // Read in place (PointSet is [N, 3] packed floats); the forward pass does
   // not write its input.
   const torch::Tensor in =
-      torch::from_blob(const_cast<float*>(points.data()->data()), {1, n, 3}, torch::kFloat32);
+      torch::from_blob(const_cast<float*>(points.data()->data()), {passes, n / passes, 3},
+                       torch::kFloat32);
   model::NetOutput o;
   {
     std::lock_guard<std::mutex> lock(impl_->net_mutex);
@@ -175,22 +178,32 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
               dropped, cloud::kMaxPointCoordinate);
   const int64_t n =
       options.num_points > 0 ? options.num_points : static_cast<int64_t>(impl_->config.npoints);
+  // network_passes samples of n points (seeds seed, seed + 1, ...), one batch.
+  const int64_t passes = options.network_passes;
   PointSet net_points;
   if (!pc.empty())
-    net_points = cloud::gather(pc.points, cloud::resample_indices(pc.points, static_cast<size_t>(n),
-                                                                  cloud::Resample::Random,
-                                                                  options.seed));
+    for (int64_t k = 0; k < passes; ++k) {
+      const PointSet s = cloud::gather(
+          pc.points, cloud::resample_indices(pc.points, static_cast<size_t>(n),
+                                             cloud::Resample::Random,
+                                             options.seed + static_cast<uint64_t>(k)));
+      net_points.insert(net_points.end(), s.begin(), s.end());
+    }
   const double pre_ms = t0.ms();
 
   NetworkPredictions np;
   double net_ms = 0;
   if (!net_points.empty()) {
     t0.reset();
-    np = run_network(net_points);
+    np = run_network(net_points, passes);
     net_ms = t0.ms();
   }
+  // Every pass votes: the cluster sizes scale with the passes.
+  PredictOptions o = options;
+  o.min_members *= passes;
+  o.min_bin_freq *= static_cast<int>(passes);
   // ICP fits to the whole (cropped) cloud, not only the network's N points.
-  PredictResult r = detect_instances(np.view(), impl_->classes, camera, options, &pc.points);
+  PredictResult r = detect_instances(np.view(), impl_->classes, camera, o, &pc.points);
   r.cloud_points = static_cast<int64_t>(pc.size());
   r.dropped_non_finite = static_cast<int64_t>(dropped);
   r.timings.preprocess_ms = pre_ms;

@@ -92,8 +92,10 @@ class Predictor {
                               const PredictOptions& options) const;
 
   /// The network alone on the given points (camera frame), N ≥ 1
-  /// (resampled beforehand to the network's npoints).
-  NetworkPredictions run_network(const PointSet& points) const;
+  /// (resampled beforehand to the network's npoints). With passes > 1 the
+  /// points are `passes` samples of N / passes points each, run as one batch
+  /// (PredictOptions::network_passes); the outputs keep the input's order.
+  NetworkPredictions run_network(const PointSet& points, int64_t passes = 1) const;
 
  private:
   struct Impl;

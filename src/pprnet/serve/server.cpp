@@ -92,6 +92,8 @@ infer::PredictOptions apply_options(infer::PredictOptions o, const json& j) {
       o.min_members = it->get<int64_t>();
     else if (k == "bandwidth" && it->is_number())
       o.bandwidth = it->get<double>();
+    else if (k == "passes" && it->is_number_integer())
+      o.network_passes = it->get<int64_t>();
     else if (k == "score" && it->is_string())
       o.score = cluster::parse_instance_score(it->get<std::string>());
     else
