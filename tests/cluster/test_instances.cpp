@@ -280,6 +280,11 @@ TEST(ClusterInstances, AgreementScoreRewardsCompactVotesAndMoreVoters) {
   EXPECT_GT(loose.rotation_spread, 0.05);
   EXPECT_LT(loose.score, 0.5 * tight.score);
   EXPECT_GT(loose.score, 0.0);
+  // Without a diameter the length scale is the one the bandwidth rule
+  // implies: bandwidth 0.17 × 0.1 m scores as diameter 0.1 m.
+  pc::ClassSymmetry from_bw;
+  from_bw.bandwidth = pc::kBandwidthPerDiameter * 0.1;
+  EXPECT_NEAR(pc::average_mode(p, mode_of(100, 200), from_bw, agree).score, loose.score, 1e-12);
   // The reference's score ignores both.
   EXPECT_NEAR(pc::average_mode(p, mode_of(100, 200), cls, plain).score, 0.8, 1e-6);
   EXPECT_NEAR(pc::average_mode(p, mode_of(200, 400), cls, plain).score, 0.8, 1e-6);

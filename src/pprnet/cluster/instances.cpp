@@ -129,10 +129,11 @@ Instance average_mode(const PointPredictions& p, const Mode& mode, const ClassSy
   inst.score = inst.mean_visibility;
   if (o.score == InstanceScore::Agreement) {
     const double bw = cls.bandwidth > 0 ? cls.bandwidth : o.mean_shift.bandwidth;
-    const double d = cls.diameter > 0 ? cls.diameter : 1.7 * bw;
+    const double d = cls.diameter > 0 ? cls.diameter : bw / kBandwidthPerDiameter;
     PPRNET_CHECK(d > 0 && std::isfinite(d), "average_mode: no length scale for the agreement score");
     inst.score *= std::sqrt(cnt / static_cast<double>(std::max<int64_t>(p.num_points, 1))) *
-                  std::exp(-inst.centre_spread / (0.1 * d) - inst.rotation_spread / 0.2);
+                  std::exp(-inst.centre_spread / (kAgreementCentreScale * d) -
+                           inst.rotation_spread / kAgreementRotationScale);
   }
   return inst;
 }

@@ -55,10 +55,15 @@ struct ClassSymmetry {
   /// See bandwidth_for_diameter() for the rule the reference's 40 mm follows.
   double bandwidth = 0;
   /// The part's diameter, metres: the length scale of the agreement score
-  /// (InstanceScore::Agreement); 0 = 1.7 × the bandwidth used (the default
-  /// bandwidth is 0.17 × the diameter).
+  /// (InstanceScore::Agreement); 0 = the bandwidth used / kBandwidthPerDiameter
+  /// (the diameter the default bandwidth rule implies).
   double diameter = 0;
 };
+
+/// The agreement score's scales (InstanceScore::Agreement): centre spread
+/// per diameter (the protocol's threshold, 0.1 d) and rotation spread.
+inline constexpr double kAgreementCentreScale = 0.1;
+inline constexpr double kAgreementRotationScale = 0.2;
 
 /// How an instance is scored (the order detections are ranked in, which
 /// the AP measures).
