@@ -181,6 +181,7 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
   // network_passes samples of n points (seeds seed, seed + 1, ...), one batch.
   const int64_t passes = options.network_passes;
   PointSet net_points;
+  if (!pc.empty()) net_points.reserve(static_cast<size_t>(passes * n));
   if (!pc.empty())
     for (int64_t k = 0; k < passes; ++k) {
       const PointSet s = cloud::gather(
