@@ -210,7 +210,11 @@ void setup(CLI::App& root) {
         used.push_back(fmt::format("--min-members {}", c->opt.min_members));
       }
       if (cmd->count("--score") == 0 && j.contains("score")) {
-        c->opt.score = pprnet::cluster::parse_instance_score(j.at("score").get<std::string>());
+        const nlohmann::json& sc = j.at("score");
+        PPRNET_CHECK(sc.is_string() && (sc == "agreement" || sc == "visibility"),
+                     "{}: score {} is not \"agreement\" or \"visibility\"", inf.string(),
+                     sc.dump());
+        c->opt.score = pprnet::cluster::parse_instance_score(sc.get<std::string>());
         used.push_back(fmt::format("--score {}", pprnet::cluster::to_string(c->opt.score)));
       }
       if (!used.empty() && !c->quiet)

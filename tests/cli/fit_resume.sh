@@ -62,6 +62,13 @@ grep -q "the model's settings" "$T/err4" || fail "predict did not use inference.
 grep -Eq '"score": "(agreement|visibility)"' "$T/model/inference.json" || fail "no score in inference.json: $(cat "$T/model/inference.json")"
 grep -q -- "--score" "$T/err4" || fail "predict did not take the score from inference.json: $(cat "$T/err4")"
 grep -q "Where the AP is lost" "$T/model/README.md" || fail "the card has no breakdown"
+# A bad score in inference.json: one error naming the file, no results written.
+cp -r "$T/model" "$T/badmodel"
+sed -i 's/"score": "[a-z]*"/"score": "best"/' "$T/badmodel/inference.json"
+if "$EXE" predict --model "$T/badmodel/model.ckpt" --dataset "$T/work/test" --out "$T/pred6" \
+  > "$T/out6" 2> "$T/err6"; then fail "predict took a bad score"; fi
+grep -q "badmodel/inference.json: score \"best\"" "$T/err6" || fail "the error does not name the file: $(cat "$T/err6")"
+[ ! -e "$T/pred6" ] || [ -z "$(ls -A "$T/pred6")" ] || fail "results were written despite the error"
 
 # 3. A changed option is refused, naming it; the finished fit is untouched.
 if "$EXE" "${ARGS[@]}" --seed 7 > "$T/out3" 2> "$T/err3"; then
