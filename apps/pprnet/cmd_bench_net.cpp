@@ -42,6 +42,11 @@ void setup(CLI::App& root) {
   cmd->add_flag("--no-reference", cli->no_reference, "Skip the plain-torch operator timings");
   cmd->add_flag("--no-ops", cli->no_ops, "Skip the per-operator timings");
   cmd->add_flag("--no-train", cli->no_train, "Skip the forward+backward timings");
+  cmd->add_flag("--profile", cli->opts.profile,
+                "Also record one forward and one training step with LibTorch's profiler: time "
+                "by layer and by operator");
+  cmd->add_option("--profile-top", cli->opts.profile_top, "Operator rows shown (the rest summed)")
+      ->capture_default_str();
   cmd->callback([cli] {
     cli->opts.with_reference = !cli->no_reference;
     cli->opts.with_ops = !cli->no_ops;

@@ -136,6 +136,10 @@ PresetTiming time_preset(const std::string& name, const NetBenchOptions& o, doub
     torch::NoGradGuard ng;
     net->set_backend(ops::Backend::Custom);
     t.forward_ms = median_ms(o.warmup, o.iters, [&] { net->forward(x1); });
+    if (o.profile) {
+      t.forward_profile = record_profile([&] { net->forward(x1); }, o.profile_top);
+      t.profiled = true;
+    }
     if (o.with_reference) {
       net->set_backend(ops::Backend::Reference);
       try {
@@ -162,12 +166,14 @@ PresetTiming time_preset(const std::string& name, const NetBenchOptions& o, doub
       tg.class_ids = torch::randint(0, cfg.num_classes, {B, cfg.npoints}, torch::kLong);
     std::vector<ClassSymmetry> classes(size_t(cfg.num_classes));
     for (auto& c : classes) c.Lambda = Vec3(0.02, 0.03, 0.04).asDiagonal();
-    const double ms = median_ms(1, std::max(1, o.iters / 2), [&] {
+    const auto step = [&] {
       net->zero_grad();
       const auto out = net->forward(xb);
       compute_loss(out, tg, classes).total.backward();
-    });
+    };
+    const double ms = median_ms(1, std::max(1, o.iters / 2), step);
     t.train_ms_per_sample = ms / double(B);
+    if (o.profile) t.train_profile = record_profile(step, o.profile_top);
   }
   return t;
 }
@@ -184,6 +190,21 @@ NetBenchReport run_net_benchmark(const NetBenchOptions& o) {
   for (const auto& p : o.presets) r.presets.push_back(time_preset(p, o, r.mm_gflops));
   return r;
 }
+
+namespace {
+nlohmann::json profile_json(const Profile& p) {
+  auto rows = [](const std::vector<ProfileRow>& v) {
+    nlohmann::json a = nlohmann::json::array();
+    for (const auto& r : v)
+      a.push_back({{"name", r.name}, {"ms", r.ms}, {"calls", r.calls}, {"share", r.share}});
+    return a;
+  };
+  return {{"wall_ms", p.wall_ms},
+          {"operator_ms", p.operator_ms},
+          {"layers", rows(p.layers)},
+          {"operators", rows(p.ops)}};
+}
+}  // namespace
 
 nlohmann::json to_json(const NetBenchReport& r) {
   nlohmann::json j;
@@ -217,6 +238,10 @@ nlohmann::json to_json(const NetBenchReport& r) {
       e["train_batch"] = p.train_batch;
       e["train_ms_per_sample"] = p.train_ms_per_sample;
     }
+    if (p.profiled) {
+      e["forward_profile"] = profile_json(p.forward_profile);
+      if (p.train_batch > 0) e["train_profile"] = profile_json(p.train_profile);
+    }
     j["presets"].push_back(e);
   }
   return j;
@@ -248,6 +273,12 @@ std::string to_text(const NetBenchReport& r) {
     if (p.train_batch > 0)
       s += fmt::format("  forward+backward (batch {}):      {:8.1f} ms per sample\n", p.train_batch,
                        p.train_ms_per_sample);
+    if (p.profiled) {
+      s += format_profile(p.forward_profile, "profile of one forward (batch 1, eval)");
+      if (p.train_batch > 0)
+        s += format_profile(p.train_profile,
+                            fmt::format("profile of one training step (batch {})", p.train_batch));
+    }
   }
   return s;
 }

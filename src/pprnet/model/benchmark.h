@@ -8,10 +8,14 @@
 //     the custom ops and with the reference ops → forward_speedup_vs_torch_ops;
 //   - per preset, forward + backward per sample (train mode, batch
 //     `train_batch`, the full loss);
+//   - with `profile`, one forward and one training step recorded by
+//     LibTorch's profiler: time per layer and per operator (profile.h);
 //   - the network's conv MACs (analytic, net_config.h) and the fraction of
 //     this CPU's measured matrix-multiply throughput (large torch::mm) that
 //     the forward reaches.
 #pragma once
+
+#include "pprnet/model/profile.h"
 
 #include <nlohmann/json_fwd.hpp>
 
@@ -30,6 +34,10 @@ struct NetBenchOptions {
   bool with_reference = true;  ///< also time the plain-torch ops (slow)
   bool with_ops = true;        ///< time the operators alone
   bool with_train = true;      ///< time forward+backward
+  /// Also record one forward (and one training step, with with_train) with
+  /// LibTorch's profiler: time by layer and by operator (profile.h).
+  bool profile = false;
+  size_t profile_top = 15;     ///< operator rows kept (the rest: "(other)")
   int64_t num_classes = 1;
 };
 
@@ -51,6 +59,9 @@ struct PresetTiming {
   double fraction_of_mm = 0;    ///< achieved / mm_gflops
   int train_batch = 0;
   double train_ms_per_sample = 0;  ///< forward + loss + backward, per cloud
+  bool profiled = false;           ///< the two profiles below are filled
+  Profile forward_profile;         ///< one eval forward (batch 1)
+  Profile train_profile;           ///< one training step (empty without with_train)
 };
 
 struct NetBenchReport {

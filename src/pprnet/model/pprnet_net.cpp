@@ -1,6 +1,9 @@
 #include "pprnet/model/pprnet_net.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/model/profile.h"
+
+#include <ATen/record_function.h>
 
 namespace pprnet::model {
 
@@ -90,14 +93,20 @@ NetOutput PPRNetImpl::forward(const torch::Tensor& xyz, const torch::Tensor& fea
   // Backbone, in net units.
   std::vector<torch::Tensor> lxyz{xyz * scale};
   std::vector<torch::Tensor> lfeat{config_.input_feature_dims > 0 ? features : torch::Tensor()};
-  for (auto& sa : sa_) {
-    auto o = sa->forward(lxyz.back(), lfeat.back());
+  // Each layer is a profiler scope ("layer:sa1", …; profile.h): free when
+  // no profiler is recording.
+  for (size_t l = 0; l < sa_.size(); ++l) {
+    RECORD_USER_SCOPE(std::string(kLayerScopePrefix) + "sa" + std::to_string(l + 1));
+    auto o = sa_[l]->forward(lxyz.back(), lfeat.back());
     lxyz.push_back(o.xyz);
     lfeat.push_back(o.features);
   }
   torch::Tensor f = lfeat.back();
-  for (int l = int(sa_.size()) - 1; l >= 0; --l)
+  for (int l = int(sa_.size()) - 1; l >= 0; --l) {
+    RECORD_USER_SCOPE(std::string(kLayerScopePrefix) + "fp" + std::to_string(l));
     f = fp_[l]->forward(lxyz[l], lxyz[l + 1], lfeat[l], f);  // [B, F_l, N_l]
+  }
+  RECORD_USER_SCOPE(std::string(kLayerScopePrefix) + "heads");
 
   NetOutput out;
   out.features = f;
