@@ -26,6 +26,10 @@ void setup(CLI::App& root) {
                   "Rotation output of a new network: euler (the paper's, default), 6d or quat "
                   "(docs/model.md, the ablation)")
       ->check(CLI::IsMember(pprnet::model::rotation_output_names()));
+  cmd->add_option("--num-points", o->num_points,
+                  "Points per cloud (default: the preset's, or the --init-from/--resume "
+                  "checkpoint's); saved in the checkpoint")
+      ->check(CLI::Range(int64_t{16}, pprnet::cli::kMaxPoints));
   cmd->add_option("--epochs", o->epochs, "Epochs")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();

@@ -241,6 +241,38 @@ TEST_F(TrainerTest, TheRotationOutputIsTheCheckpointsAndAnotherOneIsRefused) {
   EXPECT_EQ(model::read_checkpoint_config(last).rotation_output, "6d");
 }
 
+TEST_F(TrainerTest, NumPointsIsSavedWithTheNetworkAndAResumeKeepsIt) {
+  TrainOptions o = options("run_points");
+  o.num_points = 96;
+  o.max_steps = 2;
+  train(o);
+  const std::string last = (fs::path(o.out_dir) / "last.ckpt").string();
+  EXPECT_EQ(model::read_checkpoint_config(last).npoints, 96);
+  TrainOptions init = options("run_points_init");  // the same weights on another count
+  init.init_from = last;
+  init.num_points = 80;
+  init.max_steps = 1;
+  train(init);
+  EXPECT_EQ(model::read_checkpoint_config((fs::path(init.out_dir) / "last.ckpt").string()).npoints,
+            80);
+  TrainOptions again = o;
+  again.resume = true;
+  again.max_steps = 3;
+  again.num_points = 64;
+  EXPECT_NE(message(again).find("--num-points 64"), std::string::npos) << message(again);
+  again.num_points = 96;  // the same options resume
+  EXPECT_EQ(train(again).steps, 3);
+  again.num_points = 0;  // as the CLI resumes without --num-points: the run's count
+  again.config_override = nullptr;
+  again.max_steps = 4;
+  EXPECT_EQ(train(again).steps, 4);
+  EXPECT_EQ(model::read_checkpoint_config(last).npoints, 96);
+  TrainOptions few = options("run_points_few");
+  few.num_points = 16;  // fewer than the first level's 32 centres
+  few.max_steps = 1;
+  EXPECT_NE(message(few).find("npoint"), std::string::npos) << message(few);
+}
+
 TEST_F(TrainerTest, StaleTemporaryFilesAreRemovedAtStart) {
   TrainOptions o = options("run_tmp");
   o.max_steps = 1;

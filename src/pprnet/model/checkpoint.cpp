@@ -144,12 +144,13 @@ void load_tensors(torch::nn::Module& module, torch::serialize::InputArchive& ar,
   }
 }
 
+/// ignore_classes: num_classes and npoints (what init_matching_weights may change).
 std::string config_difference(const NetConfig& a, const NetConfig& b, bool ignore_classes = false) {
   const nlohmann::json ja = to_json(a), jb = to_json(b);
   std::string diff;
   for (auto it = ja.begin(); it != ja.end(); ++it) {
     if (it.key() == "preset" || it.key() == "bn_momentum") continue;  // not architecture
-    if (ignore_classes && it.key() == "num_classes") continue;
+    if (ignore_classes && (it.key() == "num_classes" || it.key() == "npoints")) continue;
     if (!jb.contains(it.key()) || jb[it.key()] != it.value()) {
       if (!diff.empty()) diff += ", ";
       diff += fmt::format("{} (file {}, network {})", it.key(), it.value().dump(),
@@ -206,7 +207,8 @@ std::vector<std::string> init_matching_weights(const std::string& path, PPRNet& 
   const NetConfig saved = config_of(ar, path);
   const std::string diff = config_difference(saved, net->config(), /*ignore_classes=*/true);
   if (!diff.empty())
-    fail("checkpoint {}: its network differs from this one in more than the number of classes: {}",
+    fail("checkpoint {}: its network differs from this one in more than the number of classes "
+         "and points: {}",
          path, diff);
   torch::serialize::InputArchive model_ar;
   if (!ar.try_read("model", model_ar)) fail("checkpoint {}: no 'model' entry", path);

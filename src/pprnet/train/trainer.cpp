@@ -290,12 +290,13 @@ TrainReport train(const TrainOptions& o) {
   // Network configuration.
   model::NetConfig cfg;
   const bool init = !(o.resume && have_last) && !o.init_from.empty();
-  int64_t init_classes = 0;  // classes of the --init-from checkpoint
+  int64_t init_classes = 0, init_points = 0;  // of the --init-from checkpoint
   if (o.resume && have_last) {
     cfg = model::read_checkpoint_config(last_path);
   } else if (init) {
     cfg = model::read_checkpoint_config(o.init_from);  // the network of the weights
     init_classes = cfg.num_classes;
+    init_points = cfg.npoints;
   } else if (!o.config_override.is_null() && !o.config_override.empty()) {
     cfg = model::net_config_from_json(o.config_override, "config override");
   } else {
@@ -311,6 +312,13 @@ TrainReport train(const TrainOptions& o) {
     cfg.rotation_output = o.rotation_output;
   }
 
+  if (o.num_points > 0) {
+    PPRNET_CHECK(!(o.resume && have_last) || o.num_points == cfg.npoints,
+                 "--num-points {}: the run in {} trains on {} points; drop --num-points to "
+                 "continue it",
+                 o.num_points, last_path, cfg.npoints);
+    cfg.npoints = o.num_points;
+  }
   if (o.resume && have_last) {
     PPRNET_CHECK(o.preset.empty() || o.preset == cfg.preset,
                  "--resume: {} was trained with preset \"{}\", not \"{}\"; drop --preset (or "
@@ -320,6 +328,7 @@ TrainReport train(const TrainOptions& o) {
       model::NetConfig want = model::net_config_from_json(o.config_override, "config override");
       want.num_classes = cfg.num_classes;
       want.rotation_output = cfg.rotation_output;  // checked above
+      if (o.num_points > 0) want.npoints = o.num_points;  // checked above too
       json a = model::to_json(want), b = model::to_json(cfg);
       a.erase("bn_momentum");  // a schedule, not the architecture
       b.erase("bn_momentum");
@@ -376,13 +385,17 @@ TrainReport train(const TrainOptions& o) {
     if (chief) log::info("resuming {} at step {}", last_path, step);
   } else if (init) {
     // Weights only; a fresh schedule. A checkpoint with another number of
-    // classes (a single-part model starting a mixed bin) gives what fits.
-    if (init_classes == cfg.num_classes) {
+    // classes (a single-part model starting a mixed bin) gives what fits;
+    // one with another point count, all of its weights.
+    if (init_classes == cfg.num_classes && init_points == cfg.npoints) {
       model::load_checkpoint(o.init_from, net, nullptr);
       if (chief) log::info("initialised from the weights of {}", o.init_from);
     } else {
       const auto fresh = model::init_matching_weights(o.init_from, net);
-      if (chief)
+      if (chief && fresh.empty())
+        log::info("initialised from the weights of {} (trained on {} points, now {})",
+                  o.init_from, init_points, cfg.npoints);
+      else if (chief)
         log::info("initialised from the weights of {} where they fit ({} tensors left fresh: the "
                   "semantic head and the pose heads' first layers)",
                   o.init_from, fresh.size());

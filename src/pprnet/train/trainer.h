@@ -65,6 +65,11 @@ struct TrainOptions {
   /// "6d", "quat"); "" = the preset's / checkpoint's. Set on a resume or with
   /// init_from, it must be the checkpoint's (the head's width differs).
   std::string rotation_output;
+  /// Points per cloud the network trains on (NetConfig::npoints; saved in
+  /// the checkpoint, so predict uses it by default); 0 = the preset's /
+  /// checkpoint's. The weights do not depend on it: with init_from it may
+  /// differ from the checkpoint's; on a resume it must be the run's.
+  int64_t num_points = 0;
   int epochs = 250;             ///< reference 250
   int batch = 8;                ///< samples per step and process (reference 8)
   double lr = 1e-3;
