@@ -3,6 +3,7 @@
 // (pprnet/benchmark/sileane.h). Thin: options → library call → table.
 #include "command.h"
 #include "pprnet/benchmark/sileane.h"
+#include "pprnet/cluster/instances.h"
 #include "pprnet/cloud/point_cloud.h"
 #include "pprnet/core/error.h"
 
@@ -96,7 +97,7 @@ void setup(CLI::App& root) {
   cmd->add_option("--threads", a->threads, "Torch threads (0: default)")->capture_default_str();
   cmd->add_option("--score", a->score,
                   "How pprnet's detections are scored: agreement | visibility (the reference's)")
-      ->check(CLI::IsMember({"agreement", "visibility"}))
+      ->check(CLI::IsMember(pprnet::cluster::instance_score_names()))
       ->capture_default_str();
   cmd->add_option("--passes", a->passes,
                   "Test-time samples of the network's points, all voting (predict --passes)")

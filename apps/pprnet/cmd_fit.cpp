@@ -25,6 +25,7 @@
 #include "child_process.h"
 #include "command.h"
 
+#include "pprnet/cluster/instances.h"
 #include "pprnet/core/error.h"
 #include "pprnet/core/stopwatch.h"
 #include "pprnet/io/json_io.h"
@@ -549,7 +550,7 @@ void Fit::stage_tune() {
   json grid = st_.value("tune_grid", json::array());
   const double vis[] = {0.1, 0.2, 0.35};
   const int members[] = {10, 20, 40};
-  const char* scores[] = {"agreement", "visibility"};
+  const std::vector<std::string> scores = pprnet::cluster::instance_score_names();
   // A point measured before a restart is kept (a grid written before the
   // score was a choice holds visibility-scored points).
   auto measured = [&](double v, int m, const std::string& sc) {
@@ -560,12 +561,13 @@ void Fit::stage_tune() {
     return false;
   };
   size_t i = 0;
-  for (const char* sc : scores)
+  const size_t points = scores.size() * std::size(vis) * std::size(members);
+  for (const std::string& sc : scores)
     for (double v : vis)
       for (int m : members) {
         ++i;
         if (measured(v, m, sc)) continue;
-        stage_ = fmt::format("tune {}/18", i);
+        stage_ = fmt::format("tune {}/{}", i, points);
         const double ap = val_ap(ckpt, "tune",
                                  {"--visibility-threshold", fmt::format("{}", v), "--min-members",
                                   std::to_string(m), "--score", sc});

@@ -172,7 +172,7 @@ void setup(CLI::App& root) {
          [c](const std::string& v) { c->opt.score = pprnet::cluster::parse_instance_score(v); },
          "How detections are scored and ranked: agreement (visibility x points x vote "
          "agreement, the default) | visibility (the reference's mean predicted visibility)")
-      ->check(CLI::IsMember({"agreement", "visibility"}))
+      ->check(CLI::IsMember(pprnet::cluster::instance_score_names()))
       ->default_str(pprnet::cluster::to_string(pprnet::cluster::ClusterOptions().score));
   cmd->add_option("--min-bin-freq", c->opt.min_bin_freq, "Mean-shift seeding bin count")
       ->capture_default_str();
@@ -211,9 +211,11 @@ void setup(CLI::App& root) {
       }
       if (cmd->count("--score") == 0 && j.contains("score")) {
         const nlohmann::json& sc = j.at("score");
-        PPRNET_CHECK(sc.is_string() && (sc == "agreement" || sc == "visibility"),
-                     "{}: score {} is not \"agreement\" or \"visibility\"", inf.string(),
-                     sc.dump());
+        const auto names = pprnet::cluster::instance_score_names();
+        PPRNET_CHECK(sc.is_string() && std::find(names.begin(), names.end(),
+                                                 sc.get<std::string>()) != names.end(),
+                     "{}: score {} is not one of {}", inf.string(), sc.dump(),
+                     fmt::format("\"{}\"", fmt::join(names, "\", \"")));
         c->opt.score = pprnet::cluster::parse_instance_score(sc.get<std::string>());
         used.push_back(fmt::format("--score {}", pprnet::cluster::to_string(c->opt.score)));
       }

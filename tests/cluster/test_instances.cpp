@@ -291,10 +291,16 @@ TEST(ClusterInstances, AgreementScoreRewardsCompactVotesAndMoreVoters) {
   // Names.
   EXPECT_EQ(pc::parse_instance_score("visibility"), pc::InstanceScore::Visibility);
   EXPECT_STREQ(pc::to_string(pc::parse_instance_score("agreement")), "agreement");
+  const auto names = pc::instance_score_names();
+  ASSERT_EQ(names.size(), 2u);
+  EXPECT_EQ(pc::parse_instance_score(names.front()), pc::ClusterOptions().score);  // default first
+  for (const auto& n : names) EXPECT_EQ(pc::to_string(pc::parse_instance_score(n)), n);
   try {
     pc::parse_instance_score("best");
     FAIL() << "no throw";
   } catch (const pprnet::Error& e) {
-    EXPECT_NE(std::string(e.what()).find("visibility or agreement"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("'best': expected agreement or visibility"),
+              std::string::npos)
+        << e.what();
   }
 }

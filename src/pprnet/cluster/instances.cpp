@@ -3,6 +3,8 @@
 #include "pprnet/core/error.h"
 #include "pprnet/core/parallel.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <string>
@@ -25,9 +27,13 @@ const char* to_string(InstanceScore s) {
 }
 
 InstanceScore parse_instance_score(const std::string& name) {
-  if (name == "visibility") return InstanceScore::Visibility;
-  if (name == "agreement") return InstanceScore::Agreement;
-  fail("instance score '{}': expected visibility or agreement", name);
+  for (InstanceScore s : {InstanceScore::Agreement, InstanceScore::Visibility})
+    if (name == to_string(s)) return s;
+  fail("instance score '{}': expected {}", name, fmt::join(instance_score_names(), " or "));
+}
+
+std::vector<std::string> instance_score_names() {
+  return {to_string(InstanceScore::Agreement), to_string(InstanceScore::Visibility)};
 }
 
 namespace {

@@ -85,6 +85,9 @@ enum class InstanceScore {
 /// "visibility" | "agreement"; parse throws pprnet::Error naming the choices.
 const char* to_string(InstanceScore s);
 InstanceScore parse_instance_score(const std::string& name);
+/// Every score's name, the default (Agreement) first: the one list that the
+/// CLI's choices, inference.json's check and fit's tuning grid use.
+std::vector<std::string> instance_score_names();
 
 /// The instance stage's settings. The defaults are pprnet's, chosen on the
 /// shipped models' validation heaps (fast preset, 4096 points); the
