@@ -211,12 +211,12 @@ void setup(CLI::App& root) {
       }
       if (cmd->count("--score") == 0 && j.contains("score")) {
         const nlohmann::json& sc = j.at("score");
-        const auto names = pprnet::cluster::instance_score_names();
-        PPRNET_CHECK(sc.is_string() && std::find(names.begin(), names.end(),
-                                                 sc.get<std::string>()) != names.end(),
-                     "{}: score {} is not one of {}", inf.string(), sc.dump(),
-                     fmt::format("\"{}\"", fmt::join(names, "\", \"")));
-        c->opt.score = pprnet::cluster::parse_instance_score(sc.get<std::string>());
+        const auto score =
+            sc.is_string() ? pprnet::cluster::find_instance_score(sc.get<std::string>())
+                           : std::nullopt;
+        PPRNET_CHECK(score.has_value(), "{}: score {} is not one of \"{}\"", inf.string(),
+                     sc.dump(), fmt::join(pprnet::cluster::instance_score_names(), "\", \""));
+        c->opt.score = *score;
         used.push_back(fmt::format("--score {}", pprnet::cluster::to_string(c->opt.score)));
       }
       if (!used.empty() && !c->quiet)

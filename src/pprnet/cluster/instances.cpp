@@ -26,9 +26,14 @@ const char* to_string(InstanceScore s) {
   return s == InstanceScore::Visibility ? "visibility" : "agreement";
 }
 
-InstanceScore parse_instance_score(const std::string& name) {
+std::optional<InstanceScore> find_instance_score(const std::string& name) {
   for (InstanceScore s : {InstanceScore::Agreement, InstanceScore::Visibility})
     if (name == to_string(s)) return s;
+  return std::nullopt;
+}
+
+InstanceScore parse_instance_score(const std::string& name) {
+  if (const auto s = find_instance_score(name)) return *s;
   fail("instance score '{}': expected {}", name, fmt::join(instance_score_names(), " or "));
 }
 

@@ -30,6 +30,7 @@
 #include "pprnet/geometry/types.h"
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -85,6 +86,9 @@ enum class InstanceScore {
 /// "visibility" | "agreement"; parse throws pprnet::Error naming the choices.
 const char* to_string(InstanceScore s);
 InstanceScore parse_instance_score(const std::string& name);
+/// The score of that name, or none (for callers that name the source in
+/// their own error).
+std::optional<InstanceScore> find_instance_score(const std::string& name);
 /// Every score's name, the default (Agreement) first: the one list that the
 /// CLI's choices, inference.json's check and fit's tuning grid use.
 std::vector<std::string> instance_score_names();

@@ -181,8 +181,8 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
   // network_passes samples of n points (seeds seed, seed + 1, ...), one batch.
   const int64_t passes = options.network_passes;
   PointSet net_points;
-  if (!pc.empty()) net_points.reserve(static_cast<size_t>(passes * n));
-  if (!pc.empty())
+  if (!pc.empty()) {
+    net_points.reserve(static_cast<size_t>(passes * n));
     for (int64_t k = 0; k < passes; ++k) {
       const PointSet s = cloud::gather(
           pc.points, cloud::resample_indices(pc.points, static_cast<size_t>(n),
@@ -190,6 +190,7 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
                                              options.seed + static_cast<uint64_t>(k)));
       net_points.insert(net_points.end(), s.begin(), s.end());
     }
+  }
   const double pre_ms = t0.ms();
 
   NetworkPredictions np;

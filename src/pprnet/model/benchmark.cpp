@@ -136,10 +136,7 @@ PresetTiming time_preset(const std::string& name, const NetBenchOptions& o, doub
     torch::NoGradGuard ng;
     net->set_backend(ops::Backend::Custom);
     t.forward_ms = median_ms(o.warmup, o.iters, [&] { net->forward(x1); });
-    if (o.profile) {
-      t.forward_profile = record_profile([&] { net->forward(x1); }, o.profile_top);
-      t.profiled = true;
-    }
+    if (o.profile) t.forward_profile = record_profile([&] { net->forward(x1); }, o.profile_top);
     if (o.with_reference) {
       net->set_backend(ops::Backend::Reference);
       try {
@@ -238,10 +235,8 @@ nlohmann::json to_json(const NetBenchReport& r) {
       e["train_batch"] = p.train_batch;
       e["train_ms_per_sample"] = p.train_ms_per_sample;
     }
-    if (p.profiled) {
-      e["forward_profile"] = profile_json(p.forward_profile);
-      if (p.train_batch > 0) e["train_profile"] = profile_json(p.train_profile);
-    }
+    if (p.forward_profile) e["forward_profile"] = profile_json(*p.forward_profile);
+    if (p.train_profile) e["train_profile"] = profile_json(*p.train_profile);
     j["presets"].push_back(e);
   }
   return j;
@@ -273,12 +268,11 @@ std::string to_text(const NetBenchReport& r) {
     if (p.train_batch > 0)
       s += fmt::format("  forward+backward (batch {}):      {:8.1f} ms per sample\n", p.train_batch,
                        p.train_ms_per_sample);
-    if (p.profiled) {
-      s += format_profile(p.forward_profile, "profile of one forward (batch 1, eval)");
-      if (p.train_batch > 0)
-        s += format_profile(p.train_profile,
-                            fmt::format("profile of one training step (batch {})", p.train_batch));
-    }
+    if (p.forward_profile)
+      s += format_profile(*p.forward_profile, "profile of one forward (batch 1, eval)");
+    if (p.train_profile)
+      s += format_profile(*p.train_profile,
+                          fmt::format("profile of one training step (batch {})", p.train_batch));
   }
   return s;
 }

@@ -20,6 +20,7 @@
 #include <nlohmann/json_fwd.hpp>
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -59,9 +60,8 @@ struct PresetTiming {
   double fraction_of_mm = 0;    ///< achieved / mm_gflops
   int train_batch = 0;
   double train_ms_per_sample = 0;  ///< forward + loss + backward, per cloud
-  bool profiled = false;           ///< the two profiles below are filled
-  Profile forward_profile;         ///< one eval forward (batch 1)
-  Profile train_profile;           ///< one training step (empty without with_train)
+  std::optional<Profile> forward_profile;  ///< one eval forward (batch 1), with `profile`
+  std::optional<Profile> train_profile;    ///< one training step, with `profile` and with_train
 };
 
 struct NetBenchReport {

@@ -144,13 +144,15 @@ void load_tensors(torch::nn::Module& module, torch::serialize::InputArchive& ar,
   }
 }
 
-/// ignore_classes: num_classes and npoints (what init_matching_weights may change).
-std::string config_difference(const NetConfig& a, const NetConfig& b, bool ignore_classes = false) {
+/// ignore_data_sizes: leave out num_classes and npoints (what
+/// init_matching_weights may change).
+std::string config_difference(const NetConfig& a, const NetConfig& b,
+                              bool ignore_data_sizes = false) {
   const nlohmann::json ja = to_json(a), jb = to_json(b);
   std::string diff;
   for (auto it = ja.begin(); it != ja.end(); ++it) {
     if (it.key() == "preset" || it.key() == "bn_momentum") continue;  // not architecture
-    if (ignore_classes && (it.key() == "num_classes" || it.key() == "npoints")) continue;
+    if (ignore_data_sizes && (it.key() == "num_classes" || it.key() == "npoints")) continue;
     if (!jb.contains(it.key()) || jb[it.key()] != it.value()) {
       if (!diff.empty()) diff += ", ";
       diff += fmt::format("{} (file {}, network {})", it.key(), it.value().dump(),
@@ -205,7 +207,7 @@ std::vector<std::string> init_matching_weights(const std::string& path, PPRNet& 
   torch::serialize::InputArchive ar;
   open_archive(path, ar);
   const NetConfig saved = config_of(ar, path);
-  const std::string diff = config_difference(saved, net->config(), /*ignore_classes=*/true);
+  const std::string diff = config_difference(saved, net->config(), /*ignore_data_sizes=*/true);
   if (!diff.empty())
     fail("checkpoint {}: its network differs from this one in more than the number of classes "
          "and points: {}",

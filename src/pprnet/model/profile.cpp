@@ -29,12 +29,14 @@ Profile aggregate_profile(const std::vector<ProfileEvent>& events, double wall_m
   struct Acc {
     double us = 0;
     int64_t calls = 0;
-    size_t first = 0;
   };
-  std::map<std::string, Acc> ops, layers;
-  std::unordered_map<uint64_t, std::vector<Open>> stacks;
-  std::unordered_map<uint64_t, double> last_us;
-  size_t order = 0;
+  std::map<std::string, Acc> ops;
+  std::vector<std::pair<std::string, Acc>> layers;  // in first-seen order
+  struct Thread {
+    std::vector<Open> open;
+    double last_us = 0;
+  };
+  std::unordered_map<uint64_t, Thread> threads;
   auto close = [&](std::vector<Open>& st, double end) {
     const Open o = st.back();
     st.pop_back();
@@ -44,15 +46,22 @@ Profile aggregate_profile(const std::vector<ProfileEvent>& events, double wall_m
     }
     const double incl = std::max(0.0, end - o.start);
     if (!st.empty()) st.back().child_us += incl;
-    Acc& a = o.layer ? layers[o.name->substr(std::char_traits<char>::length(kLayerScopePrefix))]
-                     : ops[*o.name];
-    if (a.calls == 0) a.first = order++;
-    a.us += o.layer ? incl : std::max(0.0, incl - o.child_us);
-    ++a.calls;
+    if (!o.layer) {
+      Acc& a = ops[*o.name];
+      a.us += std::max(0.0, incl - o.child_us);
+      ++a.calls;
+      return;
+    }
+    const std::string name = o.name->substr(std::char_traits<char>::length(kLayerScopePrefix));
+    auto it = std::find_if(layers.begin(), layers.end(), [&](const auto& l) { return l.first == name; });
+    if (it == layers.end()) it = layers.insert(layers.end(), {name, Acc{}});
+    it->second.us += incl;
+    ++it->second.calls;
   };
   for (const ProfileEvent& e : events) {
-    auto& st = stacks[e.thread];
-    last_us[e.thread] = std::max(last_us[e.thread], e.us);
+    Thread& t = threads[e.thread];
+    t.last_us = std::max(t.last_us, e.us);
+    auto& st = t.open;
     if (e.push) {
       const bool repeat = !st.empty() && *st.back().name == e.name;
       st.push_back({e.handle, &e.name, e.us, 0.0, is_layer(e.name), repeat});
@@ -63,34 +72,32 @@ Profile aggregate_profile(const std::vector<ProfileEvent>& events, double wall_m
     const size_t depth = size_t(st.rend() - it);  // the matching entry is st[depth − 1]
     while (st.size() >= depth) close(st, e.us);
   }
-  for (auto& [thread, st] : stacks)
-    while (!st.empty()) close(st, last_us[thread]);
+  for (auto& [id, t] : threads)
+    while (!t.open.empty()) close(t.open, t.last_us);
 
   Profile p;
   p.wall_ms = wall_ms;
-  auto share = [&](double ms) { return wall_ms > 0 ? ms / wall_ms : 0.0; };
+  auto row = [&](const std::string& name, const Acc& a) {
+    const double ms = a.us / 1000.0;
+    return ProfileRow{name, ms, a.calls, wall_ms > 0 ? ms / wall_ms : 0.0};
+  };
   for (const auto& [name, a] : ops) {
-    p.ops.push_back({name, a.us / 1000.0, a.calls, share(a.us / 1000.0)});
+    p.ops.push_back(row(name, a));
     p.operator_ms += a.us / 1000.0;
   }
   std::sort(p.ops.begin(), p.ops.end(), [](const ProfileRow& a, const ProfileRow& b) {
     return a.ms != b.ms ? a.ms > b.ms : a.name < b.name;
   });
   if (top > 0 && p.ops.size() > top) {
-    ProfileRow other{"(other)", 0, 0, 0};
+    Acc other;
     for (size_t i = top; i < p.ops.size(); ++i) {
-      other.ms += p.ops[i].ms;
+      other.us += p.ops[i].ms * 1000.0;
       other.calls += p.ops[i].calls;
     }
-    other.share = share(other.ms);
     p.ops.resize(top);
-    p.ops.push_back(other);
+    p.ops.push_back(row("(other)", other));
   }
-  std::vector<std::pair<size_t, ProfileRow>> ls;
-  for (const auto& [name, a] : layers)
-    ls.push_back({a.first, {name, a.us / 1000.0, a.calls, share(a.us / 1000.0)}});
-  std::sort(ls.begin(), ls.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-  for (auto& l : ls) p.layers.push_back(std::move(l.second));
+  for (const auto& [name, a] : layers) p.layers.push_back(row(name, a));
   return p;
 }
 
