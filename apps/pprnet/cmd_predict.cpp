@@ -161,6 +161,11 @@ void setup(CLI::App& root) {
   cmd->add_option("--rotation-trim", c->opt.rotation_trim,
                   "Fraction of an instance's rotation votes (the closest) in its final average")
       ->capture_default_str();
+  cmd->add_option("--confidence-select", c->opt.confidence_fraction,
+                  "With a confidence head (train --confidence-head): each instance's pose from "
+                  "its most confident members, this fraction of them (1: all)")
+      ->check(CLI::Range(1e-6, 1.0))
+      ->capture_default_str();
   cmd->add_option("--rotation-visibility-weights", c->opt.rotation_visibility_weights,
                   "Weight rotation votes by predicted visibility (true|false)")
       ->capture_default_str();
@@ -208,6 +213,14 @@ void setup(CLI::App& root) {
         PPRNET_CHECK(c->opt.min_members >= 1 && c->opt.min_members <= pprnet::cli::kMaxPoints,
                      "{}: min_members {} out of range", inf.string(), c->opt.min_members);
         used.push_back(fmt::format("--min-members {}", c->opt.min_members));
+      }
+      if (cmd->count("--confidence-select") == 0 && j.contains("confidence_select")) {
+        const nlohmann::json& v = j.at("confidence_select");
+        PPRNET_CHECK(v.is_number() && v.get<double>() > 0 && v.get<double>() <= 1,
+                     "{}: confidence_select {} is not a fraction in (0, 1]", inf.string(),
+                     v.dump());
+        c->opt.confidence_fraction = v.get<double>();
+        used.push_back(fmt::format("--confidence-select {}", c->opt.confidence_fraction));
       }
       if (cmd->count("--score") == 0 && j.contains("score")) {
         const nlohmann::json& sc = j.at("score");

@@ -91,6 +91,13 @@ void setup(CLI::App& root) {
   cmd->add_option("--w-rotation", o->w_rotation, "Loss weight")->capture_default_str();
   cmd->add_option("--w-visibility", o->w_visibility, "Loss weight")->capture_default_str();
   cmd->add_option("--w-semantic", o->w_semantic, "Loss weight")->capture_default_str();
+  cmd->add_option("--w-confidence", o->w_confidence, "Loss weight (with --confidence-head)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_flag("--confidence-head", o->confidence_head,
+                "Add the PPR-Net++ confidence head (which points' votes are good; predict "
+                "--confidence-select uses it); with --init-from it starts fresh on the given "
+                "weights");
   cmd->add_option("--class-balance", o->class_balance,
                   "Class balance α in [0, 1]: weigh each point by (mean class count / its "
                   "class's count in the batch)^α, so that small parts of a mixed bin count "

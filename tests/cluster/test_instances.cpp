@@ -304,3 +304,74 @@ TEST(ClusterInstances, AgreementScoreRewardsCompactVotesAndMoreVoters) {
         << e.what();
   }
 }
+
+// PPR-Net++ pose selection: half of each object's votes are biased (centre
+// 6 mm off along x, rotation 12° off) and marked unconfident. Selecting the
+// confident half recovers the pose; every member still belongs to it.
+TEST(ClusterInstances, ConfidenceSelectionPosesFromTheConfidentVotes) {
+  const Symmetry sym = Symmetry::cyclic(2);
+  Scene s = make_scene(21, sym, 12, 8000);
+  const int64_t n = s.votes.centres.rows();
+  std::vector<float> conf(static_cast<size_t>(n), 0.5f);
+  for (int64_t i = 0; i < n; ++i) {
+    if (s.votes.truth[i] < 0) continue;
+    if (i % 2 == 0) {
+      conf[i] = 0.9f;
+      continue;
+    }
+    conf[i] = 0.1f;
+    s.votes.centres(i, 0) += 0.006f;
+    Mat3 R;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) R(r, c) = s.rot[9 * i + 3 * r + c];
+    R = pprnet::axis_angle(Vec3(0.3, -0.5, 0.8), 12 * kDeg) * R;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) s.rot[9 * i + 3 * r + c] = static_cast<float>(R(r, c));
+  }
+  std::vector<pc::ClassSymmetry> classes(1);
+  classes[0].symmetry = sym;
+  pc::PointPredictions p = s.view();
+  p.confidence = conf.data();
+  pc::ClusterOptions all, half;
+  half.confidence_fraction = 0.5;
+  const auto a = pc::cluster_instances(p, all, classes);
+  const auto h = pc::cluster_instances(p, half, classes);
+  // Without confidences the fraction does nothing.
+  pc::PointPredictions q = s.view();
+  const auto none = pc::cluster_instances(q, half, classes);
+  ASSERT_EQ(a.size(), 12u);
+  ASSERT_EQ(h.size(), 12u);
+  ASSERT_EQ(none.size(), 12u);
+  // Matched by their true object (the order is the score's, which the
+  // vote spreads around the pose change).
+  auto by_object = [&](const std::vector<pc::Instance>& v) {
+    std::vector<const pc::Instance*> m(12, nullptr);
+    for (const auto& in : v) m[size_t(nearest_object(s.votes, in.mode))] = &in;
+    for (const auto* x : m) EXPECT_NE(x, nullptr);
+    return m;
+  };
+  const auto ma = by_object(a), mh = by_object(h), mn = by_object(none);
+  // The biased half drags the plain mean by about 3 mm along x; the
+  // selected poses are unbiased (means over the 12 objects).
+  double bias_all = 0, bias_half = 0, angle_all = 0, angle_half = 0;
+  int matched = 0;
+  for (size_t k = 0; k < 12; ++k) {
+    if (!ma[k] || !mh[k] || !mn[k]) continue;
+    ++matched;
+    bias_all += ma[k]->pose.t.x() - s.votes.object_centres[k].x();
+    bias_half += mh[k]->pose.t.x() - s.votes.object_centres[k].x();
+    angle_all += angle_mod(ma[k]->pose.R, s.truth_R[k], sym.group);
+    angle_half += angle_mod(mh[k]->pose.R, s.truth_R[k], sym.group);
+    EXPECT_EQ(ma[k]->members, mh[k]->members);
+    EXPECT_DOUBLE_EQ(ma[k]->mean_visibility, mh[k]->mean_visibility);
+    EXPECT_EQ(mn[k]->pose.t, ma[k]->pose.t);
+  }
+  ASSERT_EQ(matched, 12);
+  EXPECT_GT(bias_all / 12, 0.002);
+  EXPECT_LT(std::abs(bias_half / 12), 0.001);
+  EXPECT_LT(angle_half / 12, 1.5 * kDeg);
+  EXPECT_LT(angle_half, angle_all);
+  pc::ClusterOptions bad;
+  bad.confidence_fraction = 0;
+  EXPECT_THROW(pc::cluster_instances(p, bad, classes), pprnet::Error);
+}

@@ -185,6 +185,29 @@ TEST_F(CheckpointTest, InitMatchingWeightsCarriesTheBackboneIntoMoreClasses) {
   EXPECT_THAT(e, HasSubstr("fp"));
 }
 
+TEST_F(CheckpointTest, InitMatchingWeightsAddsAFreshConfidenceHead) {
+  torch::manual_seed(5);
+  PPRNet plain(tiny_config(1));
+  save_checkpoint(path("plain.ckpt"), plain);
+  NetConfig cc = tiny_config(1);
+  cc.confidence_head = {8};
+  PPRNet with(cc);
+  // A strict load names the difference.
+  EXPECT_THAT(error_of([&] { load_checkpoint(path("plain.ckpt"), with); }),
+              HasSubstr("confidence_head"));
+  const auto fresh = init_matching_weights(path("plain.ckpt"), with);
+  const auto src = plain->named_parameters();
+  for (const auto& p : with->named_parameters()) {
+    const bool is_fresh = std::find(fresh.begin(), fresh.end(), p.key()) != fresh.end();
+    EXPECT_EQ(is_fresh, p.key().rfind("confidence_head", 0) == 0) << p.key();
+    if (!is_fresh) EXPECT_TRUE(torch::equal(p.value(), src[p.key()])) << p.key();
+  }
+  // And back: a head-less network from the head's checkpoint takes all it has.
+  save_checkpoint(path("with.ckpt"), with);
+  PPRNet back(tiny_config(1));
+  EXPECT_TRUE(init_matching_weights(path("with.ckpt"), back).empty());
+}
+
 TEST_F(CheckpointTest, TensorShapeMismatchAndMissingTensorAreNamed) {
   // A file whose config says one thing and whose tensors another: built by
   // hand in the same layout.

@@ -276,13 +276,78 @@ TEST(Loss, BadArgumentsThrow) {
   EXPECT_THROW(compute_loss(p, bad, {one[0], one[0]}), Error);
 }
 
+TEST(Loss, ConfidenceLabelsMarkTheVotesBetterThanHalfTheMeanErrorOnBothCounts) {
+  // Foreground points 0..5 (5 is background); mean centre error over the
+  // foreground 0.02 → threshold max(0.005, 0.01) = 0.01; mean rotation
+  // distance 0.1 → threshold 0.05.
+  const torch::Tensor et = torch::tensor({0.001, 0.009, 0.011, 0.002, 0.077, 0.0});
+  const torch::Tensor er = torch::tensor({0.01, 0.04, 0.01, 0.3, 0.14, 0.0});
+  const torch::Tensor fg = torch::tensor({1, 1, 1, 1, 1, 0}).to(torch::kBool);
+  const torch::Tensor y = confidence_targets(et, er, fg);
+  const std::vector<float> want{1, 1, 0, 0, 0, 0};
+  for (int i = 0; i < 6; ++i) EXPECT_EQ(y[i].item<float>(), want[size_t(i)]) << i;
+  // The floors: errors all tiny → every foreground point is good.
+  const torch::Tensor y2 = confidence_targets(et * 0.01, er * 0.01, fg);
+  EXPECT_EQ(y2.sum().item<float>(), 5.f);
+  // No foreground: no positive, no NaN.
+  EXPECT_EQ(confidence_targets(et, er, torch::zeros({6}, torch::kBool)).sum().item<float>(), 0.f);
+  EXPECT_THROW(confidence_targets(et, er.narrow(0, 0, 3), fg), Error);
+}
+
+TEST(Loss, ConfidenceTermIsTheCrossEntropyOfTheLabelsOverVisiblePoints) {
+  std::mt19937_64 rng(8);
+  const std::vector<ClassSymmetry> classes{finite({Mat3::Identity()}, Vec3(0.02, 0.03, 0.04))};
+  const LossTargets t = random_targets(1, rng);
+  NetOutput p = random_prediction(t, 1, rng);
+  // Every other point has the right rotation (so some votes are good).
+  p.rotations = p.rotations.clone();
+  for (int64_t i = 0; i < N; i += 2) p.rotations.select(1, i).copy_(t.rotations.select(1, i));
+  // Without a confidence head there is no such term.
+  EXPECT_FALSE(compute_loss(p, t, classes).confidence.defined());
+  // Logits that agree with the labels score lower than ones that contradict them.
+  const torch::Tensor tdist = (p.centres - t.centres).abs().sum(-1).reshape({B * N});
+  const torch::Tensor rdist = rotation_distance(p.rotations.reshape({B * N, 3, 3}),
+                                                t.rotations.reshape({B * N, 3, 3}), classes[0]);
+  // Labels per sample (the loss is per sample, as the trainer calls it).
+  LossTargets t0 = t;
+  NetOutput p0 = p;
+  auto first = [](const torch::Tensor& x) { return x.narrow(0, 0, 1); };
+  t0.centres = first(t.centres);
+  t0.rotations = first(t.rotations);
+  t0.visibility = first(t.visibility);
+  t0.class_ids = first(t.class_ids);
+  p0.centres = first(p.centres);
+  p0.rotations = first(p.rotations);
+  p0.visibility = first(p.visibility);
+  const torch::Tensor fg = t0.visibility.reshape({N}) > 0;
+  const torch::Tensor y = confidence_targets(tdist.narrow(0, 0, N), rdist.narrow(0, 0, N), fg);
+  ASSERT_GT(y.sum().item<float>(), 0.f);
+  ASSERT_LT(y.sum().item<float>(), fg.sum().item<float>());
+  LossOptions o;
+  o.confidence_weight = 2.0;
+  p0.confidence = ((y * 2 - 1) * 8).reshape({1, N});  // agrees
+  const double agree = compute_loss(p0, t0, classes, o).confidence.item<double>();
+  p0.confidence = -p0.confidence;  // contradicts
+  const LossTerms L = compute_loss(p0, t0, classes, o);
+  const double contra = L.confidence.item<double>();
+  EXPECT_LT(agree, 2.0 * 0.001);
+  EXPECT_NEAR(contra, 2.0 * 8.0, 0.01);  // BCE of a wrong logit of 8 ≈ 8
+  // It is part of the total.
+  EXPECT_NEAR(L.total.item<double>(),
+              (L.translation + L.rotation + L.visibility + L.confidence).item<double>(), 1e-4);
+}
+
 TEST(Loss, GradientsReachEveryParameterOfEveryHead) {
-  for (int64_t nc : {1, 2}) {
+  for (int64_t nc : {1, 2, 3}) {
     torch::manual_seed(30 + nc);
-    PPRNet net(testing::tiny_config(nc));
+    // nc = 3: two classes and a confidence head.
+    const int64_t ncls = std::min<int64_t>(nc, 2);
+    NetConfig cfg = testing::tiny_config(ncls);
+    if (nc == 3) cfg.confidence_head = {8};
+    PPRNet net(cfg);
     net->train();
     std::mt19937_64 rng(6);
-    LossTargets t = random_targets(nc, rng);
+    LossTargets t = random_targets(ncls, rng);
     // The tiny network runs on 64 points: pad the targets to N = 64.
     const int64_t n = 64;
     auto pad = [&](const torch::Tensor& x) {
@@ -295,9 +360,10 @@ TEST(Loss, GradientsReachEveryParameterOfEveryHead) {
     t.visibility = pad(t.visibility);
     t.class_ids = pad(t.class_ids);
     std::vector<ClassSymmetry> classes{finite(Symmetry::cyclic(2).group, Vec3(0.02, 0.03, 0.04))};
-    if (nc == 2) classes.push_back(revolution(0.03, true));
+    if (ncls == 2) classes.push_back(revolution(0.03, true));
     const NetOutput o = net->forward(torch::rand({B, n, 3}) * 0.2);
     const LossTerms L = compute_loss(o, t, classes);
+    EXPECT_EQ(L.confidence.defined(), nc == 3);
     L.total.backward();
     int checked = 0;
     for (const auto& p : net->named_parameters()) {
@@ -318,6 +384,22 @@ TEST(Loss, GradientsReachEveryParameterOfEveryHead) {
                       p.value().grad().abs().sum().item<double>() == 0.0)
               << p.key();
         }
+    }
+    // The pose heads learn nothing from the confidence term (their outputs
+    // enter the confidence head detached); the backbone does.
+    if (nc == 3) {
+      net->zero_grad();
+      const NetOutput o3 = net->forward(torch::rand({B, n, 3}) * 0.2);
+      compute_loss(o3, t, classes).confidence.backward();
+      for (const auto& p : net->named_parameters()) {
+        const bool head = p.key().rfind("translation_head", 0) == 0 ||
+                          p.key().rfind("rotation_head", 0) == 0 ||
+                          p.key().rfind("visibility_head", 0) == 0;
+        const double g = p.value().grad().defined() ? p.value().grad().abs().sum().item<double>() : 0;
+        if (head) EXPECT_EQ(g, 0.0) << p.key();
+        if (p.key().rfind("confidence_head", 0) == 0 || p.key().rfind("fp0", 0) == 0)
+          EXPECT_GT(g, 0.0) << p.key();
+      }
     }
   }
 }

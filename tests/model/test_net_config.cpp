@@ -64,6 +64,28 @@ TEST(NetConfig, RotationOutputRoundTripsDefaultsToEulerAndSetsTheHeadWidth) {
   }
 }
 
+TEST(NetConfig, ConfidenceHeadIsOptionalRoundTripsAndIsCounted) {
+  NetConfig c = fast_preset();
+  EXPECT_FALSE(c.has_confidence_head());  // the presets have none
+  const double heads = count_macs(c, 4096).heads;
+  c.confidence_head = kConfidenceHeadWidths;
+  // By hand: (F + 3 + 3 + 1) → 64 → 64 → 1 per point, F = 128.
+  EXPECT_DOUBLE_EQ(count_macs(c, 4096).heads - heads,
+                   4096.0 * ((128 + 7) * 64 + 64 * 64 + 64 * 1));
+  nlohmann::json j = to_json(c);
+  EXPECT_EQ(net_config_from_json(j).confidence_head, kConfidenceHeadWidths);
+  // A configuration written before the head existed has none.
+  j.erase("confidence_head");
+  EXPECT_FALSE(net_config_from_json(j).has_confidence_head());
+  j["confidence_head"] = {64, 0};
+  try {
+    net_config_from_json(j, "cfg.json");
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("confidence_head"));
+  }
+}
+
 TEST(NetConfig, UnknownPresetListsTheKnownOnes) {
   try {
     preset_by_name("huge");

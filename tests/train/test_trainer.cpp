@@ -12,6 +12,7 @@
 #include "pprnet/train/trainer.h"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 #include <torch/torch.h>
 
 #include <cmath>
@@ -271,6 +272,53 @@ TEST_F(TrainerTest, NumPointsIsSavedWithTheNetworkAndAResumeKeepsIt) {
   few.num_points = 16;  // fewer than the first level's 32 centres
   few.max_steps = 1;
   EXPECT_NE(message(few).find("npoint"), std::string::npos) << message(few);
+}
+
+TEST_F(TrainerTest, ConfidenceHeadIsAddedToGivenWeightsAndAResumeKeepsTheRunsNetwork) {
+  TrainOptions plain = options("run_conf_plain");
+  plain.max_steps = 2;
+  train(plain);
+  const std::string plain_last = (fs::path(plain.out_dir) / "last.ckpt").string();
+  EXPECT_FALSE(model::read_checkpoint_config(plain_last).has_confidence_head());
+  // Fine-tuning the plain weights with the head: the rest carries over.
+  TrainOptions conf = options("run_conf");
+  conf.init_from = plain_last;
+  conf.confidence_head = true;
+  conf.max_steps = 2;
+  train(conf);
+  const std::string last = (fs::path(conf.out_dir) / "last.ckpt").string();
+  const model::NetConfig cc = model::read_checkpoint_config(last);
+  EXPECT_EQ(cc.confidence_head, model::kConfidenceHeadWidths);
+  {
+    auto m = model::load_model(last);
+    m.net->eval();
+    torch::NoGradGuard ng;
+    const auto out = m.net->forward(torch::rand({1, cc.npoints, 3}) * 0.2);
+    ASSERT_TRUE(out.confidence.defined());
+    EXPECT_EQ(out.confidence.sizes(), (std::vector<int64_t>{1, cc.npoints}));
+    EXPECT_TRUE(torch::isfinite(out.confidence).all().item<bool>());
+  }
+  // The metrics carry the term.
+  std::ifstream metrics(fs::path(conf.out_dir) / "metrics.jsonl");
+  std::string line;
+  bool seen = false;
+  while (std::getline(metrics, line))
+    if (line.find("\"kind\":\"step\"") != std::string::npos)
+      seen = seen || nlohmann::json::parse(line).value("confidence", 0.0) > 0;
+  EXPECT_TRUE(seen);
+  // A resume of the plain run may not grow the head; of the head run it keeps it.
+  TrainOptions again = plain;
+  again.resume = true;
+  again.max_steps = 3;
+  again.confidence_head = true;
+  EXPECT_NE(message(again).find("--confidence-head"), std::string::npos) << message(again);
+  TrainOptions more = conf;
+  more.resume = true;
+  more.init_from = "";
+  more.confidence_head = false;  // as the CLI resumes without the flag
+  more.max_steps = 3;
+  EXPECT_EQ(train(more).steps, 3);
+  EXPECT_TRUE(model::read_checkpoint_config(last).has_confidence_head());
 }
 
 TEST_F(TrainerTest, StaleTemporaryFilesAreRemovedAtStart) {

@@ -20,6 +20,8 @@ void ClusterOptions::validate() const {
   PPRNET_CHECK(rotation.trim_fraction > 0 && rotation.trim_fraction <= 1,
                "ClusterOptions.rotation.trim_fraction must be in (0, 1], got {}",
                rotation.trim_fraction);
+  PPRNET_CHECK(confidence_fraction > 0 && confidence_fraction <= 1,
+               "ClusterOptions.confidence_fraction must be in (0, 1], got {}", confidence_fraction);
 }
 
 const char* to_string(InstanceScore s) {
@@ -103,25 +105,43 @@ Instance average_mode(const PointPredictions& p, const Mode& mode, const ClassSy
   inst.num_members = static_cast<int64_t>(mode.members.size());
   inst.mode = mode.centre;
   inst.support = mode.support;
-  Vec3 t = Vec3::Zero();
   double vis = 0;
   std::vector<Mat3> Rs(mode.members.size());
-  std::vector<double> w;
-  if (o.weight_by_visibility) w.resize(mode.members.size());
   for (size_t k = 0; k < mode.members.size(); ++k) {
     const int64_t i = mode.members[k];
     PPRNET_CHECK(i >= 0 && i < p.num_points, "average_mode: member {} outside the {} points", i,
                  p.num_points);
-    t += Vec3(p.centres[3 * i], p.centres[3 * i + 1], p.centres[3 * i + 2]);
     vis += p.visibility[i];
     const float* q = p.rotations + 9 * i;
     Rs[k] << q[0], q[1], q[2], q[3], q[4], q[5], q[6], q[7], q[8];
+  }
+  // The members whose votes make the pose: all, or the most confident
+  // fraction (PPR-Net++; ties keep the lower index).
+  std::vector<size_t> voters(mode.members.size());
+  for (size_t k = 0; k < voters.size(); ++k) voters[k] = k;
+  if (p.confidence && o.confidence_fraction < 1) {
+    const size_t keep = std::max<size_t>(
+        1, static_cast<size_t>(std::ceil(o.confidence_fraction * double(voters.size()))));
+    std::stable_sort(voters.begin(), voters.end(), [&](size_t a, size_t b) {
+      return p.confidence[mode.members[a]] > p.confidence[mode.members[b]];
+    });
+    voters.resize(keep);
+    std::sort(voters.begin(), voters.end());
+  }
+  Vec3 t = Vec3::Zero();
+  std::vector<Mat3> Rv(voters.size());
+  std::vector<double> w;
+  if (o.weight_by_visibility) w.resize(voters.size());
+  for (size_t k = 0; k < voters.size(); ++k) {
+    const int64_t i = mode.members[voters[k]];
+    t += Vec3(p.centres[3 * i], p.centres[3 * i + 1], p.centres[3 * i + 2]);
+    Rv[k] = Rs[voters[k]];
     if (!w.empty()) w[k] = std::clamp(static_cast<double>(p.visibility[i]), 1e-3, 1.0);
   }
   const double cnt = static_cast<double>(mode.members.size());
-  inst.pose.t = t / cnt;
-  inst.pose.R = o.symmetry_aware ? average_rotations(Rs, cls.symmetry, cls.Lambda, w, o.rotation)
-                                 : quaternion_average(Rs, w);
+  inst.pose.t = t / static_cast<double>(voters.size());
+  inst.pose.R = o.symmetry_aware ? average_rotations(Rv, cls.symmetry, cls.Lambda, w, o.rotation)
+                                 : quaternion_average(Rv, w);
   inst.mean_visibility = vis / cnt;
   // How tightly the votes agree (instances.h): RMS centre distance, median
   // rotation distance (finite groups in units of ‖Λ‖_F: about radians).

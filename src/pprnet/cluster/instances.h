@@ -46,6 +46,10 @@ struct PointPredictions {
   const float* rotations = nullptr;   ///< [N, 3, 3]: R(r, c) = rotations[9 i + 3 r + c]
   const float* visibility = nullptr;  ///< [N] predicted visibility in [0, 1]
   const int64_t* classes = nullptr;   ///< [N] class index, or null = every point class 0
+  /// [N] the confidence head's probability that the point's vote is good
+  /// (PPR-Net++), or null (no confidence head): ClusterOptions::
+  /// confidence_fraction uses it.
+  const float* confidence = nullptr;
 };
 
 /// What clustering needs to know about one class (object type).
@@ -130,6 +134,13 @@ struct ClusterOptions {
     r.trim_fraction = 0.5;
     return r;
   }();
+  /// PPR-Net++'s per-point pose selection: with confidences (a network with
+  /// a confidence head), an instance's pose — the centre mean and the
+  /// rotation average — uses only its most confident members, this fraction
+  /// of them (at least one); 1 = every member (the PPR-Net way). Membership,
+  /// the visibility and the vote spreads of the score still count every
+  /// member. Without confidences it has no effect.
+  double confidence_fraction = 1.0;
 
   /// Throws pprnet::Error naming the first invalid field.
   void validate() const;
@@ -172,7 +183,9 @@ std::vector<Mode> find_modes(const PointPredictions& predictions, const ClusterO
                              const std::vector<ClassSymmetry>& classes);
 
 /// 2. One mode's instance: t = mean member centre, R = (symmetry-aware)
-///    average of the member rotations, score = mean member visibility.
+///    average of the member rotations (both over the most confident
+///    members with confidence_fraction < 1), score = mean member
+///    visibility.
 Instance average_mode(const PointPredictions& predictions, const Mode& mode,
                       const ClassSymmetry& cls, const ClusterOptions& options);
 

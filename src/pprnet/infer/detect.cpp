@@ -70,6 +70,9 @@ void PredictOptions::validate() const {
                "PredictOptions.icp_min_fitness must be in [0, 1], got {}", icp_min_fitness);
   PPRNET_CHECK(rotation_trim > 0 && rotation_trim <= 1,
                "PredictOptions.rotation_trim must be in (0, 1], got {}", rotation_trim);
+  PPRNET_CHECK(confidence_fraction > 0 && confidence_fraction <= 1,
+               "PredictOptions.confidence_fraction must be in (0, 1], got {}",
+               confidence_fraction);
   PPRNET_CHECK(std::isfinite(icp_free_space_tolerance) && icp_free_space_tolerance >= 0,
                "PredictOptions.icp_free_space_tolerance must be finite and >= 0, got {}",
                icp_free_space_tolerance);
@@ -91,6 +94,7 @@ cluster::ClusterOptions PredictOptions::cluster_options() const {
   c.min_members = min_members;
   c.weight_by_visibility = rotation_visibility_weights;
   c.rotation.trim_fraction = rotation_trim;
+  c.confidence_fraction = confidence_fraction;
   c.score = score;
   return c;
 }

@@ -105,6 +105,10 @@ struct PredictOptions {
   /// mean).
   bool rotation_visibility_weights = cluster::ClusterOptions().weight_by_visibility;
   double rotation_trim = cluster::ClusterOptions().rotation.trim_fraction;
+  /// PPR-Net++ pose selection (cluster::ClusterOptions::confidence_fraction):
+  /// with a confidence head, each pose from its most confident members, this
+  /// fraction of them; 1 = all.
+  double confidence_fraction = cluster::ClusterOptions().confidence_fraction;
   /// Modes with fewer members are dropped (≥ 1).
   int64_t min_members = cluster::ClusterOptions().min_members;
   /// How detections are scored and ranked (cluster::InstanceScore).

@@ -29,6 +29,7 @@ cluster::PointPredictions NetworkPredictions::view() const {
   p.rotations = rotations.data();
   p.visibility = visibility.data();
   p.classes = classes.empty() ? nullptr : classes.data();
+  p.confidence = confidence.empty() ? nullptr : confidence.data();
   return p;
 }
 
@@ -143,6 +144,7 @@ NetworkPredictions Predictor::run_network(const PointSet& points, int64_t passes
   copy(o.centres, out.centres);
   copy(o.rotations, out.rotations);
   copy(o.visibility, out.visibility);
+  if (o.confidence.defined()) copy(torch::sigmoid(o.confidence), out.confidence);
   if (o.logits.defined()) {
     const torch::Tensor a = o.logits.argmax(-1).to(torch::kInt64).contiguous();
     out.classes.assign(a.data_ptr<int64_t>(), a.data_ptr<int64_t>() + a.numel());

@@ -52,6 +52,8 @@ struct NetworkPredictions {
   std::vector<float> rotations;   ///< [N,9] row-major
   std::vector<float> visibility;  ///< [N]
   std::vector<int64_t> classes;   ///< [N] argmax (empty: one class)
+  /// [N] sigmoid of the confidence head (empty: the network has none).
+  std::vector<float> confidence;
   int64_t size() const { return static_cast<int64_t>(visibility.size()); }
   /// A non-owning view for cluster/detect.
   cluster::PointPredictions view() const;

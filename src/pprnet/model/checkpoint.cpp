@@ -144,15 +144,16 @@ void load_tensors(torch::nn::Module& module, torch::serialize::InputArchive& ar,
   }
 }
 
-/// ignore_data_sizes: leave out num_classes and npoints (what
+/// for_init: leave out num_classes, npoints and confidence_head (what
 /// init_matching_weights may change).
-std::string config_difference(const NetConfig& a, const NetConfig& b,
-                              bool ignore_data_sizes = false) {
+std::string config_difference(const NetConfig& a, const NetConfig& b, bool for_init = false) {
   const nlohmann::json ja = to_json(a), jb = to_json(b);
   std::string diff;
   for (auto it = ja.begin(); it != ja.end(); ++it) {
     if (it.key() == "preset" || it.key() == "bn_momentum") continue;  // not architecture
-    if (ignore_data_sizes && (it.key() == "num_classes" || it.key() == "npoints")) continue;
+    if (for_init && (it.key() == "num_classes" || it.key() == "npoints" ||
+                     it.key() == "confidence_head"))
+      continue;
     if (!jb.contains(it.key()) || jb[it.key()] != it.value()) {
       if (!diff.empty()) diff += ", ";
       diff += fmt::format("{} (file {}, network {})", it.key(), it.value().dump(),
@@ -207,10 +208,10 @@ std::vector<std::string> init_matching_weights(const std::string& path, PPRNet& 
   torch::serialize::InputArchive ar;
   open_archive(path, ar);
   const NetConfig saved = config_of(ar, path);
-  const std::string diff = config_difference(saved, net->config(), /*ignore_data_sizes=*/true);
+  const std::string diff = config_difference(saved, net->config(), /*for_init=*/true);
   if (!diff.empty())
     fail("checkpoint {}: its network differs from this one in more than the number of classes "
-         "and points: {}",
+         "and points and the confidence head: {}",
          path, diff);
   torch::serialize::InputArchive model_ar;
   if (!ar.try_read("model", model_ar)) fail("checkpoint {}: no 'model' entry", path);

@@ -54,12 +54,13 @@ int64_t load_checkpoint(const std::string& path, PPRNet& net,
 
 /// Initialises a network from another one's weights where the two differ
 /// only in the number of classes (a mixed-bin model started from a
-/// single-part one) or in the points per cloud (npoints, which no weight
-/// depends on): every tensor whose name and shape agree is copied, the
-/// others — the semantic head, and the first layer of each pose head, whose
-/// input grows by the class scores — keep their fresh initialisation.
-/// Throws pprnet::Error when the configs differ in anything but
-/// num_classes and npoints (naming the fields). Returns the names left fresh.
+/// single-part one), in the points per cloud (npoints, which no weight
+/// depends on) or in the confidence head (added or dropped): every tensor
+/// whose name and shape agree is copied, the others — the semantic head, a
+/// new confidence head, and the first layer of each pose head, whose input
+/// grows by the class scores — keep their fresh initialisation. Throws
+/// pprnet::Error when the configs differ in anything else (naming the
+/// fields). Returns the names left fresh.
 std::vector<std::string> init_matching_weights(const std::string& path, PPRNet& net);
 
 /// Writes the network of checkpoint `in` without its optimiser state to

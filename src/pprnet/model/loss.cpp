@@ -2,6 +2,7 @@
 
 #include "pprnet/core/error.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace pprnet::model {
@@ -49,6 +50,22 @@ torch::Tensor rotation_distance(const torch::Tensor& pred, const torch::Tensor& 
   const torch::Tensor Q = torch::matmul(gt_c.unsqueeze(1), GL.unsqueeze(0));   // [M, K, 3, 3]
   const torch::Tensor d = reduce_norm(P.unsqueeze(1) - Q, {2, 3}, norm, eps);  // [M, K]
   return sym.G.size() == 1 ? d.squeeze(1) : std::get<0>(d.min(1));
+}
+
+torch::Tensor confidence_targets(const torch::Tensor& et, const torch::Tensor& er,
+                                 const torch::Tensor& fg, const LossOptions& o) {
+  PPRNET_CHECK(et.dim() == 1 && er.sizes() == et.sizes() && fg.sizes() == et.sizes(),
+               "confidence_targets: expected three [M] tensors, got {}, {} and {}", shape_of(et),
+               shape_of(er), shape_of(fg));
+  torch::NoGradGuard ng;
+  const torch::Tensor f = fg.to(torch::kBool);
+  const int64_t n = f.sum().item<int64_t>();
+  if (n == 0) return torch::zeros(et.sizes(), et.options().requires_grad(false));
+  const double mt = et.detach().masked_select(f).mean().item<double>();
+  const double mr = er.detach().masked_select(f).mean().item<double>();
+  const double tt = std::max(o.confidence_min_translation, mt / 2);
+  const double tr = std::max(o.confidence_min_rotation, mr / 2);
+  return (f & (et.detach() < tt) & (er.detach() < tr)).to(et.scalar_type());
 }
 
 LossTerms compute_loss(const NetOutput& pred, const LossTargets& target,
@@ -111,6 +128,10 @@ LossTerms compute_loss(const NetOutput& pred, const LossTargets& target,
   const torch::Tensor Rp = pred.rotations.reshape({M, 3, 3});
   const torch::Tensor Rg = target.rotations.reshape({M, 3, 3});
   torch::Tensor rot_sum = torch::zeros({}, pred.centres.options());
+  const bool conf = pred.confidence.defined();
+  // Per-point rotation distances for the confidence labels.
+  torch::Tensor rdist = conf ? torch::zeros({M}, pred.centres.options().requires_grad(false))
+                             : torch::Tensor();
   for (int64_t k = 0; k < nc; ++k) {
     torch::Tensor idx = nc == 1 ? torch::Tensor() : torch::nonzero(cls == k).view(-1);
     if (idx.defined() && idx.numel() == 0) continue;
@@ -120,6 +141,12 @@ LossTerms compute_loss(const NetOutput& pred, const LossTargets& target,
     const torch::Tensor d =
         rotation_distance(rp, rg, classes[size_t(k)], o.rotation_norm, o.frobenius_eps);
     rot_sum = rot_sum + (d * wk).sum();
+    if (conf) {
+      if (idx.defined())
+        rdist.index_copy_(0, idx, d.detach());
+      else
+        rdist = d.detach();
+    }
   }
   L.rotation = rot_sum / wsum * o.rotation_weight;
 
@@ -134,6 +161,18 @@ LossTerms compute_loss(const NetOutput& pred, const LossTargets& target,
     const torch::Tensor u = o.semantic_visibility_weighted ? w : valid;
     L.semantic = (ce * u).sum() / u.sum().clamp_min(1e-12) * o.semantic_weight;
     L.total = L.total + L.semantic;
+  }
+  if (conf) {
+    PPRNET_CHECK(pred.confidence.numel() == M, "loss: confidence must be [B, N], got {}",
+                 shape_of(pred.confidence));
+    const torch::Tensor fg = w > 0;
+    const torch::Tensor y = confidence_targets(tdist.detach(), rdist, fg, o);
+    const torch::Tensor bce = torch::nn::functional::binary_cross_entropy_with_logits(
+        pred.confidence.reshape({M}), y,
+        torch::nn::functional::BinaryCrossEntropyWithLogitsFuncOptions().reduction(torch::kNone));
+    const torch::Tensor fgf = fg.to(dtype);
+    L.confidence = (bce * fgf).sum() / fgf.sum().clamp_min(1) * o.confidence_weight;
+    L.total = L.total + L.confidence;
   }
   return L;
 }

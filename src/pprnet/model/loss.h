@@ -5,6 +5,13 @@
 //   L_rot   = w_r · Σ v_i d(R_i, R̂_i; class_i) / Σ v_i
 //   L_vis   = w_v · mean_i |v_i − v̂_i|                (all points, background too)
 //   L_sem   = w_s · Σ u_i CE(logits_i, k_i) / Σ u_i    (u_i = v_i, or 1 when not weighted)
+//   L_conf  = w_c · mean_{i: v̂_i > 0} BCE(conf_i, y_i)  (only with a confidence head)
+// where y_i = 1 when the point's own vote is good (PPR-Net++, Zeng et al.
+// 2021, as its public code does it): its centre error e_t (the L1 distance
+// above) is below max(τ_t, ē_t / 2) and its rotation distance e_R below
+// max(τ_R, ē_R / 2), ē the means over the sample's visible points; τ_t =
+// 5 mm, τ_R = 0.005 (the reference's). A relative threshold: about the
+// better half of the votes on each count, whatever the training stage.
 // with v̂ the ground-truth visibility (the pose weights) and d the
 // symmetry-aware rotation distance of the point's class:
 //   Finite G:   min_{g∈G} ‖R·Λ − R̂·g·Λ‖
@@ -51,6 +58,14 @@ struct LossOptions {
   /// docs/training.md), hence the default 0.
   double class_balance = 0.0;
   RotationNorm rotation_norm = RotationNorm::L1;
+  /// The confidence term (used only when the network has a confidence head):
+  /// its weight and the floors τ_t (metres) and τ_R of its labels. The
+  /// reference's weight is not published; 1 (a cross-entropy, ≈ 0.69 at
+  /// chance, beside pose terms of ≈ 10) lets it shape the shared features
+  /// little.
+  double confidence_weight = 1.0;
+  double confidence_min_translation = 0.005;
+  double confidence_min_rotation = 0.005;
   double frobenius_eps = 1e-12;  ///< inside the sqrt (finite gradient at 0)
 };
 
@@ -69,7 +84,15 @@ struct LossTargets {
 struct LossTerms {
   torch::Tensor total, translation, rotation, visibility;
   torch::Tensor semantic;  ///< undefined when the network has one class
+  torch::Tensor confidence;  ///< undefined without a confidence head
 };
+
+/// The confidence labels (float 0/1, [M]) from per-point centre errors and
+/// rotation distances [M] over the points where `foreground` [M] is true
+/// (others get 0): see L_conf above. Detached.
+torch::Tensor confidence_targets(const torch::Tensor& centre_error,
+                                 const torch::Tensor& rotation_error,
+                                 const torch::Tensor& foreground, const LossOptions& opts = {});
 
 /// `classes[k]` describes class k; its size must be the network's Nc (1 when
 /// there are no logits). Throws pprnet::Error on shape/class-id mismatch.

@@ -79,10 +79,15 @@ void NetConfig::validate() const {
   check_head(translation_head, "translation_head");
   check_head(rotation_head, "rotation_head");
   check_head(visibility_head, "visibility_head");
+  check_head(confidence_head, "confidence_head");
   (void)rotation_output_dims();  // throws on an unknown name
   PPRNET_CHECK(bn_momentum > 0 && bn_momentum <= 1,
                "net config: bn_momentum must be in (0, 1] (got {})", bn_momentum);
   PPRNET_CHECK(bn_eps > 0, "net config: bn_eps must be > 0 (got {})", bn_eps);
+}
+
+int64_t confidence_extra_inputs(const NetConfig& c) {
+  return 3 + c.rotation_output_dims() + 1;  // offset, rotation parameters, visibility
 }
 
 NetConfig paper_preset(int64_t num_classes) {
@@ -161,6 +166,7 @@ nlohmann::json to_json(const NetConfig& c) {
   j["rotation_head"] = c.rotation_head;
   j["rotation_output"] = c.rotation_output;
   j["visibility_head"] = c.visibility_head;
+  j["confidence_head"] = c.confidence_head;
   j["bn_momentum"] = c.bn_momentum;
   j["bn_eps"] = c.bn_eps;
   return j;
@@ -208,6 +214,7 @@ NetConfig net_config_from_json(const nlohmann::json& j, const std::string& where
   c.rotation_head = get_optional(j, "rotation_head", c.rotation_head, where);
   c.rotation_output = get_optional(j, "rotation_output", c.rotation_output, where);
   c.visibility_head = get_optional(j, "visibility_head", c.visibility_head, where);
+  c.confidence_head = get_optional(j, "confidence_head", c.confidence_head, where);
   c.bn_momentum = get_optional(j, "bn_momentum", c.bn_momentum, where);
   c.bn_eps = get_optional(j, "bn_eps", c.bn_eps, where);
   try {
@@ -257,8 +264,10 @@ MacCount count_macs(const NetConfig& c, int64_t npoints) {
     r.heads += head(c.semantic_head, f, c.num_classes);
     f += c.num_classes;
   }
-  r.heads +=
-      head(c.translation_head, f, 3) + head(c.rotation_head, f, c.rotation_output_dims()) + head(c.visibility_head, f, 1);
+  r.heads += head(c.translation_head, f, 3) + head(c.rotation_head, f, c.rotation_output_dims()) +
+             head(c.visibility_head, f, 1);
+  if (c.has_confidence_head())
+    r.heads += head(c.confidence_head, f + confidence_extra_inputs(c), 1);
   return r;
 }
 

@@ -61,9 +61,17 @@ struct NetConfig {
   /// ablation" (6D −0.11 validation AP at equal time, quaternion level).
   std::string rotation_output = "euler";
   std::vector<int64_t> visibility_head{64, 64};     ///< → 1
+  /// The PPR-Net++ confidence head's hidden widths (Zeng et al., T-ASE
+  /// 2021): → 1 logit per point, "is this point's pose vote good?". Its
+  /// input is the other heads' input plus their detached outputs (offset,
+  /// rotation parameters, visibility). Empty = no confidence head (every
+  /// model trained before it existed; the presets). kConfidenceHeadWidths
+  /// is what `train --confidence-head` adds.
+  std::vector<int64_t> confidence_head{};
   double bn_momentum = 0.5;  ///< initial BN momentum (PyTorch convention), reference 0.5
   double bn_eps = 1e-5;
 
+  bool has_confidence_head() const { return !confidence_head.empty(); }
   /// Width of the rotation head's last layer: 3 (euler), 6 (6d), 4 (quat).
   int64_t rotation_output_dims() const;
   /// Per-point feature width produced by the backbone (fp[0].back()).
@@ -71,6 +79,9 @@ struct NetConfig {
   /// Throws pprnet::Error naming the first inconsistent field.
   void validate() const;
 };
+
+/// The confidence head `train --confidence-head` adds (the reference's widths).
+inline const std::vector<int64_t> kConfidenceHeadWidths{64, 64};
 
 /// "paper" — MSG, SPEC §2.2.
 NetConfig paper_preset(int64_t num_classes = 1);
@@ -85,6 +96,10 @@ std::vector<std::string> rotation_output_names();
 nlohmann::json to_json(const NetConfig& c);
 /// Parses (and validates) a config; `where` names the source in errors.
 NetConfig net_config_from_json(const nlohmann::json& j, const std::string& where = "net config");
+
+/// Inputs the confidence head takes beside the other heads' input: the
+/// detached offset (3), rotation parameters and visibility (1).
+int64_t confidence_extra_inputs(const NetConfig& c);
 
 /// Multiply-accumulate counts of the network's 1x1 convolutions (all layers
 /// of SA, FP and heads) for one cloud of `npoints` points, batch 1. BN, ReLU,

@@ -50,6 +50,10 @@ PPRNetImpl::PPRNetImpl(const NetConfig& config) : config_(config) {
                                                          config_.rotation_output_dims(), config_));
   visibility_ =
       register_module("visibility_head", make_head(f, config_.visibility_head, 1, config_));
+  if (config_.has_confidence_head())
+    confidence_ = register_module(
+        "confidence_head",
+        make_head(f + confidence_extra_inputs(config_), config_.confidence_head, 1, config_));
 }
 
 void PPRNetImpl::set_backend(ops::Backend b) {
@@ -62,7 +66,7 @@ void PPRNetImpl::set_bn_momentum(double m) {
   PPRNET_CHECK(m > 0 && m <= 1, "BN momentum must be in (0, 1] (got {})", m);
   for (auto& s : sa_) s->set_bn_momentum(m);
   for (auto& f : fp_) f->set_bn_momentum(m);
-  for (auto* h : {&semantic_, &translation_, &rotation_, &visibility_})
+  for (auto* h : {&semantic_, &translation_, &rotation_, &visibility_, &confidence_})
     if (!h->is_empty()) (*h)->set_bn_momentum(m);
 }
 
@@ -121,6 +125,16 @@ NetOutput PPRNetImpl::forward(const torch::Tensor& xyz, const torch::Tensor& fea
   out.rotation_params = rotation_->forward(head_in).transpose(1, 2);  // [B, N, 3|6|4]
   out.rotations = rotation_from_params(out.rotation_params, config_.rotation_output);
   out.visibility = visibility_->forward(head_in).squeeze(1);  // [B, N]
+  if (!confidence_.is_empty()) {
+    // The other heads' outputs as inputs, detached (their own losses train
+    // them), the offset in net units like the backbone's coordinates.
+    const torch::Tensor conf_in =
+        torch::cat({head_in, (out.offsets * scale).detach().transpose(1, 2),
+                    out.rotation_params.detach().transpose(1, 2),
+                    out.visibility.detach().unsqueeze(1)},
+                   1);
+    out.confidence = confidence_->forward(conf_in).squeeze(1);  // [B, N]
+  }
   return out;
 }
 

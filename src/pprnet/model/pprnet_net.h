@@ -19,6 +19,10 @@
 //                 (Zhou et al. 2019); or a quaternion. Each map sends the zero
 //                 output to the identity (6D and quaternion add it).
 //   visibility  → 1: the visibility of the point's instance (no squashing)
+//   confidence  → 1 logit (only with NetConfig::confidence_head, PPR-Net++):
+//                 whether the point's own pose vote is among the good ones;
+//                 input: the heads' input + the detached offset (net units),
+//                 rotation parameters and visibility
 // Units: inputs and outputs in metres; internally xyz × input_scale (mm).
 #pragma once
 
@@ -39,6 +43,9 @@ struct NetOutput {
   torch::Tensor rotations;   ///< [B, N, 3, 3] = rotation_from_params(rotation_params)
   torch::Tensor visibility;  ///< [B, N]
   torch::Tensor logits;      ///< [B, N, Nc]; undefined when Nc == 1
+  /// [B, N] confidence logits (sigmoid = probability that the point's vote
+  /// is good); undefined without a confidence head.
+  torch::Tensor confidence;
   torch::Tensor features;    ///< [B, F, N] backbone features
 };
 
@@ -67,7 +74,8 @@ class PPRNetImpl : public torch::nn::Module {
   ops::Backend backend_ = ops::Backend::Custom;
   std::vector<SetAbstraction> sa_;
   std::vector<FeaturePropagation> fp_;  ///< fp_[l] propagates level l+1 onto level l
-  SharedMLP semantic_{nullptr}, translation_{nullptr}, rotation_{nullptr}, visibility_{nullptr};
+  SharedMLP semantic_{nullptr}, translation_{nullptr}, rotation_{nullptr}, visibility_{nullptr},
+      confidence_{nullptr};
 };
 TORCH_MODULE(PPRNet);
 

@@ -156,13 +156,15 @@ model::NetOutput slice(const model::NetOutput& o, int64_t i) {
   s.rotations = n(o.rotations);
   s.visibility = n(o.visibility);
   s.logits = n(o.logits);
+  s.confidence = n(o.confidence);
   s.features = n(o.features);
   return s;
 }
 
 struct Terms {
-  double total = 0, translation = 0, rotation = 0, visibility = 0, semantic = 0;
+  double total = 0, translation = 0, rotation = 0, visibility = 0, semantic = 0, confidence = 0;
   void add(const model::LossTerms& t, double w) {
+    if (t.confidence.defined()) confidence += w * t.confidence.item<double>();
     total += w * t.total.item<double>();
     translation += w * t.translation.item<double>();
     rotation += w * t.rotation.item<double>();
@@ -171,7 +173,7 @@ struct Terms {
   }
   json to_json() const {
     return {{"loss", total}, {"translation", translation}, {"rotation", rotation},
-            {"visibility", visibility}, {"semantic", semantic}};
+            {"visibility", visibility}, {"semantic", semantic}, {"confidence", confidence}};
   }
 };
 
@@ -319,6 +321,15 @@ TrainReport train(const TrainOptions& o) {
                  o.num_points, last_path, cfg.npoints);
     cfg.npoints = o.num_points;
   }
+  bool init_confidence = false;  // the --init-from checkpoint's network has a confidence head
+  if (init) init_confidence = cfg.has_confidence_head();
+  if (o.confidence_head) {
+    PPRNET_CHECK(!(o.resume && have_last) || cfg.has_confidence_head(),
+                 "--confidence-head: the run in {} was started without one; drop "
+                 "--confidence-head to continue it, or start a new run with --init-from",
+                 last_path);
+    if (!cfg.has_confidence_head()) cfg.confidence_head = model::kConfidenceHeadWidths;
+  }
   if (o.resume && have_last) {
     PPRNET_CHECK(o.preset.empty() || o.preset == cfg.preset,
                  "--resume: {} was trained with preset \"{}\", not \"{}\"; drop --preset (or "
@@ -328,6 +339,7 @@ TrainReport train(const TrainOptions& o) {
       model::NetConfig want = model::net_config_from_json(o.config_override, "config override");
       want.num_classes = cfg.num_classes;
       want.rotation_output = cfg.rotation_output;  // checked above
+      want.confidence_head = cfg.confidence_head;  // the run's (checked above)
       if (o.num_points > 0) want.npoints = o.num_points;  // checked above too
       json a = model::to_json(want), b = model::to_json(cfg);
       a.erase("bn_momentum");  // a schedule, not the architecture
@@ -367,6 +379,7 @@ TrainReport train(const TrainOptions& o) {
   lo.visibility_weight = o.w_visibility;
   lo.semantic_weight = o.w_semantic;
   lo.class_balance = o.class_balance;
+  lo.confidence_weight = o.w_confidence;
 
   torch::manual_seed(o.seed);
   model::PPRNet net(cfg);
@@ -387,7 +400,8 @@ TrainReport train(const TrainOptions& o) {
     // Weights only; a fresh schedule. A checkpoint with another number of
     // classes (a single-part model starting a mixed bin) gives what fits;
     // one with another point count, all of its weights.
-    if (init_classes == cfg.num_classes && init_points == cfg.npoints) {
+    if (init_classes == cfg.num_classes && init_points == cfg.npoints &&
+        init_confidence == cfg.has_confidence_head()) {
       model::load_checkpoint(o.init_from, net, nullptr);
       if (chief) log::info("initialised from the weights of {}", o.init_from);
     } else {
@@ -396,8 +410,8 @@ TrainReport train(const TrainOptions& o) {
         log::info("initialised from the weights of {} (trained on {} points, now {})",
                   o.init_from, init_points, cfg.npoints);
       else if (chief)
-        log::info("initialised from the weights of {} where they fit ({} tensors left fresh: the "
-                  "semantic head and the pose heads' first layers)",
+        log::info("initialised from the weights of {} where they fit ({} tensors left fresh: a "
+                  "new semantic or confidence head and the heads' first layers)",
                   o.init_from, fresh.size());
     }
   }
@@ -531,6 +545,7 @@ TrainReport train(const TrainOptions& o) {
     epoch_terms.rotation += terms.rotation;
     epoch_terms.visibility += terms.visibility;
     epoch_terms.semantic += terms.semantic;
+    epoch_terms.confidence += terms.confidence;
     ++epoch_count;
     if (o.after_step) o.after_step(step);
 
@@ -545,11 +560,12 @@ TrainReport train(const TrainOptions& o) {
       metrics.push_back(line);
       std::ofstream(metrics_path, std::ios::app) << line.dump() << "\n";
     }
-    progress.tick(1, fmt::format("epoch {} loss {:.4f} (t {:.4f} r {:.4f} v {:.4f}{}) {:.2f} samples/s",
-                                 epoch, terms.total, terms.translation, terms.rotation,
-                                 terms.visibility,
-                                 cfg.num_classes > 1 ? fmt::format(" s {:.4f}", terms.semantic) : "",
-                                 rate * W));
+    progress.tick(
+        1, fmt::format("epoch {} loss {:.4f} (t {:.4f} r {:.4f} v {:.4f}{}{}) {:.2f} samples/s",
+                       epoch, terms.total, terms.translation, terms.rotation, terms.visibility,
+                       cfg.num_classes > 1 ? fmt::format(" s {:.4f}", terms.semantic) : "",
+                       cfg.has_confidence_head() ? fmt::format(" c {:.4f}", terms.confidence) : "",
+                       rate * W));
 
     const bool epoch_end = step % steps_per_epoch == 0 || step == total_steps;
     if (epoch_end) {

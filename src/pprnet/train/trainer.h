@@ -70,6 +70,12 @@ struct TrainOptions {
   /// checkpoint's. The weights do not depend on it: with init_from it may
   /// differ from the checkpoint's; on a resume it must be the run's.
   int64_t num_points = 0;
+  /// Add the PPR-Net++ confidence head (model::NetConfig::confidence_head,
+  /// model::kConfidenceHeadWidths) to a new network, or to one started from
+  /// init_from without it (the rest of its weights carry over, the head
+  /// starts fresh). A resume keeps the run's network; asking for the head
+  /// on a run without it is refused.
+  bool confidence_head = false;
   int epochs = 250;             ///< reference 250
   int batch = 8;                ///< samples per step and process (reference 8)
   double lr = 1e-3;
@@ -95,6 +101,8 @@ struct TrainOptions {
   bool augment_enabled = true;
   /// Loss weights (model::LossOptions): translation, rotation, visibility, semantic.
   double w_translation = 200, w_rotation = 200, w_visibility = 50, w_semantic = 1;
+  /// The confidence term's weight (model::LossOptions::confidence_weight).
+  double w_confidence = 1;
   /// Class balance α (model::LossOptions::class_balance): 0 = the paper.
   double class_balance = 0;
   DistributedOptions distributed;
