@@ -550,7 +550,12 @@ void Fit::stage_tune() {
   json grid = st_.value("tune_grid", json::array());
   const double vis[] = {0.1, 0.2, 0.35};
   const int members[] = {10, 20, 40};
-  const std::vector<std::string> scores = pprnet::cluster::instance_score_names();
+  // The confidence score needs a confidence head, which fit does not train:
+  // without one it equals the agreement score.
+  std::vector<std::string> scores = pprnet::cluster::instance_score_names();
+  scores.erase(std::remove(scores.begin(), scores.end(),
+                           pprnet::cluster::to_string(pprnet::cluster::InstanceScore::Confidence)),
+               scores.end());
   // A point measured before a restart is kept (a grid written before the
   // score was a choice holds visibility-scored points).
   auto measured = [&](double v, int m, const std::string& sc) {

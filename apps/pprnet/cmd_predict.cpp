@@ -166,6 +166,10 @@ void setup(CLI::App& root) {
                   "its most confident members, this fraction of them (1: all)")
       ->check(CLI::Range(1e-6, 1.0))
       ->capture_default_str();
+  cmd->add_option("--min-confidence", c->opt.min_confidence,
+                  "With a confidence head: points of a lower confidence do not vote")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   cmd->add_option("--rotation-visibility-weights", c->opt.rotation_visibility_weights,
                   "Weight rotation votes by predicted visibility (true|false)")
       ->capture_default_str();

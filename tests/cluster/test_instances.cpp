@@ -292,14 +292,14 @@ TEST(ClusterInstances, AgreementScoreRewardsCompactVotesAndMoreVoters) {
   EXPECT_EQ(pc::parse_instance_score("visibility"), pc::InstanceScore::Visibility);
   EXPECT_STREQ(pc::to_string(pc::parse_instance_score("agreement")), "agreement");
   const auto names = pc::instance_score_names();
-  ASSERT_EQ(names.size(), 2u);
+  ASSERT_EQ(names.size(), 3u);
   EXPECT_EQ(pc::parse_instance_score(names.front()), pc::ClusterOptions().score);  // default first
   for (const auto& n : names) EXPECT_EQ(pc::to_string(pc::parse_instance_score(n)), n);
   try {
     pc::parse_instance_score("best");
     FAIL() << "no throw";
   } catch (const pprnet::Error& e) {
-    EXPECT_NE(std::string(e.what()).find("'best': expected agreement or visibility"),
+    EXPECT_NE(std::string(e.what()).find("'best': expected agreement or visibility or confidence"),
               std::string::npos)
         << e.what();
   }
@@ -371,7 +371,34 @@ TEST(ClusterInstances, ConfidenceSelectionPosesFromTheConfidentVotes) {
   EXPECT_LT(std::abs(bias_half / 12), 0.001);
   EXPECT_LT(angle_half / 12, 1.5 * kDeg);
   EXPECT_LT(angle_half, angle_all);
+  // The confidence score: the agreement score × the members' mean confidence.
+  pc::ClusterOptions by_conf = half;
+  by_conf.score = pc::InstanceScore::Confidence;
+  for (const auto& in : h) {
+    pc::Mode m;
+    m.members = in.members;
+    m.centre = in.mode;
+    double c = 0;
+    for (int64_t i : in.members) c += conf[i];
+    c /= double(in.members.size());
+    const pc::Instance ci = pc::average_mode(p, m, classes[0], by_conf);
+    EXPECT_NEAR(ci.mean_confidence, c, 1e-6);
+    EXPECT_NEAR(ci.score, in.score * c, 1e-9);
+    EXPECT_NEAR(pc::average_mode(q, m, classes[0], by_conf).score,
+                pc::average_mode(q, m, classes[0], half).score, 1e-12);  // none: agreement
+  }
+  // Dropping unconfident points before the mean shift: only the confident
+  // votes are members.
+  pc::ClusterOptions strict;
+  strict.min_confidence = 0.6f;
+  const auto st = pc::cluster_instances(p, strict, classes);
+  EXPECT_EQ(st.size(), 12u);
+  for (const auto& in : st)
+    for (int64_t i : in.members) EXPECT_GE(conf[i], 0.6f) << i;
   pc::ClusterOptions bad;
+  bad.min_confidence = 1.5f;
+  EXPECT_THROW(pc::cluster_instances(p, bad, classes), pprnet::Error);
+  bad = pc::ClusterOptions();
   bad.confidence_fraction = 0;
   EXPECT_THROW(pc::cluster_instances(p, bad, classes), pprnet::Error);
 }

@@ -350,6 +350,37 @@ TEST_F(InferTest, NetworkPassesBatchSamplesAndEveryPassVotes) {
   EXPECT_THROW(p.predict_depth(depth, ds.camera(), bad), Error);
 }
 
+TEST_F(InferTest, ConfidenceHeadGivesProbabilitiesThatSelectionUses) {
+  const data::SileaneDataset ds(data_);
+  std::vector<ClassInfo> classes;
+  for (int c = 0; c < ds.num_classes(); ++c)
+    classes.push_back(ClassInfo::make(ds.class_names()[c], ds.poseutils(c)));
+  model::NetConfig cfg = model::testing::tiny_config(ds.num_classes());
+  const Predictor plain(cfg, classes, 3);
+  cfg.confidence_head = {8};
+  const Predictor conf(cfg, classes, 3);
+  const auto depth = ds.read_depth(ds.scene_names()[1]);
+  const auto r = conf.predict_depth(depth, ds.camera(), permissive());
+  PointSet x(r.points.begin(), r.points.end());
+  EXPECT_TRUE(plain.run_network(x).confidence.empty());
+  const NetworkPredictions np = conf.run_network(x);
+  ASSERT_EQ(np.confidence.size(), x.size());
+  for (float c : np.confidence) {
+    EXPECT_GE(c, 0.f);
+    EXPECT_LE(c, 1.f);
+  }
+  EXPECT_EQ(np.view().confidence, np.confidence.data());
+  // Selection changes the poses, not the instances found.
+  PredictOptions some = permissive();
+  some.confidence_fraction = 0.3;
+  const auto s = conf.predict_depth(depth, ds.camera(), some);
+  ASSERT_EQ(s.detections.size(), r.detections.size());
+  ASSERT_FALSE(r.detections.empty());
+  PredictOptions bad = permissive();
+  bad.confidence_fraction = 0;
+  EXPECT_THROW(conf.predict_depth(depth, ds.camera(), bad), Error);
+}
+
 TEST_F(InferTest, DatasetPredictionWritesOneFilePerScene) {
   const Predictor p(model_);
   DatasetPredictOptions o;

@@ -20,16 +20,24 @@ void ClusterOptions::validate() const {
   PPRNET_CHECK(rotation.trim_fraction > 0 && rotation.trim_fraction <= 1,
                "ClusterOptions.rotation.trim_fraction must be in (0, 1], got {}",
                rotation.trim_fraction);
+  PPRNET_CHECK(std::isfinite(min_confidence) && min_confidence >= 0 && min_confidence <= 1,
+               "ClusterOptions.min_confidence must be in [0, 1], got {}", min_confidence);
   PPRNET_CHECK(confidence_fraction > 0 && confidence_fraction <= 1,
                "ClusterOptions.confidence_fraction must be in (0, 1], got {}", confidence_fraction);
 }
 
 const char* to_string(InstanceScore s) {
-  return s == InstanceScore::Visibility ? "visibility" : "agreement";
+  switch (s) {
+    case InstanceScore::Visibility: return "visibility";
+    case InstanceScore::Agreement: return "agreement";
+    case InstanceScore::Confidence: return "confidence";
+  }
+  return "?";
 }
 
 std::optional<InstanceScore> find_instance_score(const std::string& name) {
-  for (InstanceScore s : {InstanceScore::Agreement, InstanceScore::Visibility})
+  for (InstanceScore s :
+       {InstanceScore::Agreement, InstanceScore::Visibility, InstanceScore::Confidence})
     if (name == to_string(s)) return s;
   return std::nullopt;
 }
@@ -40,7 +48,8 @@ InstanceScore parse_instance_score(const std::string& name) {
 }
 
 std::vector<std::string> instance_score_names() {
-  return {to_string(InstanceScore::Agreement), to_string(InstanceScore::Visibility)};
+  return {to_string(InstanceScore::Agreement), to_string(InstanceScore::Visibility),
+          to_string(InstanceScore::Confidence)};
 }
 
 namespace {
@@ -70,7 +79,8 @@ std::vector<Mode> find_modes(const PointPredictions& p, const ClusterOptions& o,
                  nc);
     const float v = p.visibility[i];
     PPRNET_CHECK(std::isfinite(v), "find_modes: point {} visibility is not finite", i);
-    if (v >= o.visibility_threshold) kept[c].push_back(i);
+    if (v >= o.visibility_threshold && (!p.confidence || p.confidence[i] >= o.min_confidence))
+      kept[c].push_back(i);
   }
   std::vector<Mode> modes;
   for (int64_t c = 0; c < nc; ++c) {
@@ -112,6 +122,7 @@ Instance average_mode(const PointPredictions& p, const Mode& mode, const ClassSy
     PPRNET_CHECK(i >= 0 && i < p.num_points, "average_mode: member {} outside the {} points", i,
                  p.num_points);
     vis += p.visibility[i];
+    if (p.confidence) inst.mean_confidence += p.confidence[i];
     const float* q = p.rotations + 9 * i;
     Rs[k] << q[0], q[1], q[2], q[3], q[4], q[5], q[6], q[7], q[8];
   }
@@ -143,6 +154,7 @@ Instance average_mode(const PointPredictions& p, const Mode& mode, const ClassSy
   inst.pose.R = o.symmetry_aware ? average_rotations(Rv, cls.symmetry, cls.Lambda, w, o.rotation)
                                  : quaternion_average(Rv, w);
   inst.mean_visibility = vis / cnt;
+  inst.mean_confidence /= cnt;
   // How tightly the votes agree (instances.h): RMS centre distance, median
   // rotation distance (finite groups in units of ‖Λ‖_F: about radians).
   double ss = 0;
@@ -158,13 +170,14 @@ Instance average_mode(const PointPredictions& p, const Mode& mode, const ClassSy
   std::nth_element(rd.begin(), rd.begin() + static_cast<std::ptrdiff_t>(rd.size() / 2), rd.end());
   inst.rotation_spread = rd[rd.size() / 2];
   inst.score = inst.mean_visibility;
-  if (o.score == InstanceScore::Agreement) {
+  if (o.score == InstanceScore::Agreement || o.score == InstanceScore::Confidence) {
     const double bw = cls.bandwidth > 0 ? cls.bandwidth : o.mean_shift.bandwidth;
     const double d = cls.diameter > 0 ? cls.diameter : bw / kBandwidthPerDiameter;
     PPRNET_CHECK(d > 0 && std::isfinite(d), "average_mode: no length scale for the agreement score");
     inst.score *= std::sqrt(cnt / static_cast<double>(std::max<int64_t>(p.num_points, 1))) *
                   std::exp(-inst.centre_spread / (kAgreementCentreScale * d) -
                            inst.rotation_spread / kAgreementRotationScale);
+    if (o.score == InstanceScore::Confidence && p.confidence) inst.score *= inst.mean_confidence;
   }
   return inst;
 }

@@ -86,8 +86,13 @@ enum class InstanceScore {
   /// bin mean per class 0.347 → 0.391; the constants sit on a plateau
   /// (±0.003 AP for each halved or doubled).
   Agreement,
+  /// The agreement score × the members' mean confidence (PPR-Net++'s
+  /// confidence head: how many of the instance's votes the network itself
+  /// trusts). Without confidences it is the agreement score.
+  Confidence,
 };
-/// "visibility" | "agreement"; parse throws pprnet::Error naming the choices.
+/// "visibility" | "agreement" | "confidence"; parse throws pprnet::Error
+/// naming the choices.
 const char* to_string(InstanceScore s);
 InstanceScore parse_instance_score(const std::string& name);
 /// The score of that name, or none (for callers that name the source in
@@ -141,6 +146,9 @@ struct ClusterOptions {
   /// the visibility and the vote spreads of the score still count every
   /// member. Without confidences it has no effect.
   double confidence_fraction = 1.0;
+  /// With confidences: points below this confidence are dropped before the
+  /// mean shift, like the visibility filter (0 = keep all).
+  float min_confidence = 0.0f;
 
   /// Throws pprnet::Error naming the first invalid field.
   void validate() const;
@@ -153,6 +161,8 @@ struct Instance {
   Vec3 mode = Vec3::Zero();      ///< the mean-shift mode, metres
   double score = 0;              ///< ClusterOptions::score (later stages may re-score)
   double mean_visibility = 0;    ///< mean predicted visibility of the members
+  /// Mean confidence of the members (PointPredictions::confidence); 0 without.
+  double mean_confidence = 0;
   int64_t num_members = 0;       ///< members.size()
   int64_t support = 0;           ///< the mode's mean-shift support (ties in the order)
   /// Agreement of the votes: RMS distance of the member centres from t
@@ -174,7 +184,8 @@ struct Mode {
 // The instance stage is three steps, each a function (cluster_instances runs
 // them in order; infer::detect_instances times each):
 
-/// 1. Modes: per class, the points with visibility ≥ visibility_threshold,
+/// 1. Modes: per class, the points with visibility ≥ visibility_threshold
+///    (and confidence ≥ min_confidence when there are confidences),
 ///    mean shift on their predicted centres, modes with ≥ min_members
 ///    members. Throws pprnet::Error for a point's class outside
 ///    [0, classes.size()), null arrays, non-finite visibilities or empty

@@ -70,6 +70,8 @@ void PredictOptions::validate() const {
                "PredictOptions.icp_min_fitness must be in [0, 1], got {}", icp_min_fitness);
   PPRNET_CHECK(rotation_trim > 0 && rotation_trim <= 1,
                "PredictOptions.rotation_trim must be in (0, 1], got {}", rotation_trim);
+  PPRNET_CHECK(std::isfinite(min_confidence) && min_confidence >= 0 && min_confidence <= 1,
+               "PredictOptions.min_confidence must be in [0, 1], got {}", min_confidence);
   PPRNET_CHECK(confidence_fraction > 0 && confidence_fraction <= 1,
                "PredictOptions.confidence_fraction must be in (0, 1], got {}",
                confidence_fraction);
@@ -95,6 +97,7 @@ cluster::ClusterOptions PredictOptions::cluster_options() const {
   c.weight_by_visibility = rotation_visibility_weights;
   c.rotation.trim_fraction = rotation_trim;
   c.confidence_fraction = confidence_fraction;
+  c.min_confidence = min_confidence;
   c.score = score;
   return c;
 }

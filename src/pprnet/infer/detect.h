@@ -109,6 +109,9 @@ struct PredictOptions {
   /// with a confidence head, each pose from its most confident members, this
   /// fraction of them; 1 = all.
   double confidence_fraction = cluster::ClusterOptions().confidence_fraction;
+  /// With a confidence head: points below this confidence do not vote
+  /// (cluster::ClusterOptions::min_confidence; 0 = all do).
+  float min_confidence = cluster::ClusterOptions().min_confidence;
   /// Modes with fewer members are dropped (≥ 1).
   int64_t min_members = cluster::ClusterOptions().min_members;
   /// How detections are scored and ranked (cluster::InstanceScore).
