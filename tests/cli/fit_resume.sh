@@ -69,6 +69,12 @@ if "$EXE" predict --model "$T/badmodel/model.ckpt" --dataset "$T/work/test" --ou
   > "$T/out6" 2> "$T/err6"; then fail "predict took a bad score"; fi
 grep -q "badmodel/inference.json: score \"best\"" "$T/err6" || fail "the error does not name the file: $(cat "$T/err6")"
 [ ! -e "$T/pred6" ] || [ -z "$(ls -A "$T/pred6")" ] || fail "results were written despite the error"
+# A confidence_select that is not a fraction: the same kind of error.
+cp -r "$T/model" "$T/badmodel2"
+sed -i '1s/^{/{"confidence_select": 1.5,/' "$T/badmodel2/inference.json"
+if "$EXE" predict --model "$T/badmodel2/model.ckpt" --dataset "$T/work/test" --out "$T/pred7" \
+  > "$T/out7" 2> "$T/err7"; then fail "predict took a bad confidence_select"; fi
+grep -q "badmodel2/inference.json: confidence_select 1.5" "$T/err7" || fail "the error does not name the file: $(cat "$T/err7")"
 
 # 3. A changed option is refused, naming it; the finished fit is untouched.
 if "$EXE" "${ARGS[@]}" --seed 7 > "$T/out3" 2> "$T/err3"; then
