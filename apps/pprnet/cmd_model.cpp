@@ -51,12 +51,15 @@ void setup(CLI::App& root) {
     }
     std::string names;
     for (const auto& c : d["classes"]) names += (names.empty() ? "" : ", ") + c.dump();
-    std::printf("%s: %.1f MB, preset %s, rotation output %s, %lld points, %lld parameters, "
+    const bool confidence = d["config"].contains("confidence_head") &&
+                            !d["config"]["confidence_head"].empty();
+    std::printf("%s: %.1f MB, preset %s, rotation output %s%s, %lld points, %lld parameters, "
                 "step %lld, %s\n"
                 "classes (%zu): %s\n",
                 path->c_str(), d["bytes"].get<double>() / 1e6,
                 d["config"].value("preset", std::string("?")).c_str(),
                 d["config"].value("rotation_output", std::string("euler")).c_str(),
+                confidence ? ", confidence head" : "",
                 static_cast<long long>(d["config"].value("npoints", 0)),
                 static_cast<long long>(d["parameters"].get<int64_t>()),
                 static_cast<long long>(d["step"].get<int64_t>()),

@@ -373,7 +373,9 @@ TEST(ServeHardening, MalformedRequestsGet400NotA500) {
   // No usable point: zero detections and a warning, as a crop that leaves none.
   for (const json& none : {json{{"points", json::array()}}, json{{"points", {{1e300, 1e300, 1e300}}}},
                            json{{"points", json::array()},
-                                {"options", {{"score", "visibility"}, {"passes", 2}}}}}) {
+                                {"options", {{"score", "visibility"}, {"passes", 2}}}},
+                           json{{"points", json::array()},
+                                {"options", {{"confidence_select", 0.5}, {"min_confidence", 0.1}}}}}) {
     auto r = s.client().Post("/predict", none.dump(), "application/json");
     ASSERT_TRUE(r);
     EXPECT_EQ(r->status, 200) << r->body;
@@ -388,6 +390,8 @@ TEST(ServeHardening, MalformedRequestsGet400NotA500) {
       json{{"points", {{0, 0, 1}}}, {"options", {{"score", 1}}}},
       json{{"points", {{0, 0, 1}}}, {"options", {{"passes", 0}}}},
       json{{"points", {{0, 0, 1}}}, {"options", {{"passes", 1.5}}}},
+      json{{"points", {{0, 0, 1}}}, {"options", {{"confidence_select", 0}}}},
+      json{{"points", {{0, 0, 1}}}, {"options", {{"min_confidence", 2}}}},
       json{{"points", {{0, 0, 1}}}, {"options", {{"visibility_threshold", "high"}}}},
       json{{"points", {{0, 0, 1}}}, {"options", 3}},
       json{{"points", {{0, 0, 1}}}, {"camera", {{"width", 64}}}},

@@ -96,6 +96,10 @@ infer::PredictOptions apply_options(infer::PredictOptions o, const json& j) {
       o.network_passes = it->get<int64_t>();
     else if (k == "score" && it->is_string())
       o.score = cluster::parse_instance_score(it->get<std::string>());
+    else if (k == "confidence_select" && it->is_number())
+      o.confidence_fraction = it->get<double>();
+    else if (k == "min_confidence" && it->is_number())
+      o.min_confidence = it->get<float>();
     else
       fail("\"options\".{}: unknown option or wrong type", k);
   }
