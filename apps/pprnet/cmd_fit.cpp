@@ -68,6 +68,7 @@ struct Args {
   double round_minutes = 10;
   double class_balance = 0;  ///< train --class-balance (a mixed bin's small parts)
   std::string rotation;      ///< train --rotation ("" = the preset's, Euler angles)
+  bool confidence_head = false;  ///< train --confidence-head; tune then picks confidence_select
   bool restart = false;
   bool no_icp = false;
   std::string command;  ///< the options as given (the card's "Reproduce")
@@ -177,6 +178,7 @@ json Fit::config() const {
   // Only when set, so that fits started before the option existed resume.
   if (a_.class_balance > 0) c["class_balance"] = a_.class_balance;
   if (!a_.rotation.empty()) c["rotation"] = a_.rotation;
+  if (a_.confidence_head) c["confidence_head"] = true;
   return c;
 }
 
@@ -472,6 +474,7 @@ void Fit::stage_train() {
       if (a_.class_balance > 0)
         x.insert(x.end(), {"--class-balance", fmt::format("{}", a_.class_balance)});
       if (!a_.rotation.empty()) x.insert(x.end(), {"--rotation", a_.rotation});
+      if (a_.confidence_head) x.push_back("--confidence-head");
       if (resume) x.push_back("--resume");
       else {
         x.insert(x.end(), {"--preset", a_.preset});
@@ -585,6 +588,37 @@ void Fit::stage_tune() {
   for (const auto& g : grid)
     if (g["val_ap"].get<double>() > best["val_ap"].get<double>()) best = g;
   if (!best.contains("score")) best["score"] = "visibility";
+  if (a_.confidence_head) {
+    // With the PPR-Net++ head: the fraction of each instance's most
+    // confident votes that make its pose, at the grid's best point (its
+    // best value depends on the part: docs/model.md).
+    json sel = st_.value("tune_confidence", json::array());
+    const double fractions[] = {0.5, 0.25, 0.1};
+    size_t j = 0;
+    for (double f : fractions) {
+      ++j;
+      bool done = false;
+      for (const auto& g : sel) done = done || g["confidence_select"].get<double>() == f;
+      if (done) continue;
+      stage_ = fmt::format("tune confidence {}/{}", j, std::size(fractions));
+      const double ap = val_ap(
+          ckpt, "tune",
+          {"--visibility-threshold", fmt::format("{}", best["visibility_threshold"].get<double>()),
+           "--min-members", std::to_string(best["min_members"].get<int>()), "--score",
+           best["score"].get<std::string>(), "--confidence-select", fmt::format("{}", f)});
+      sel.push_back({{"confidence_select", f}, {"val_ap", ap}});
+      st_["tune_confidence"] = sel;
+      save();
+    }
+    double best_ap = best["val_ap"].get<double>();
+    best["confidence_select"] = 1.0;
+    for (const auto& g : sel)
+      if (g["val_ap"].get<double>() > best_ap) {
+        best_ap = g["val_ap"].get<double>();
+        best["confidence_select"] = g["confidence_select"];
+      }
+    best["val_ap"] = best_ap;
+  }
   st_["inference"] = best;
   st_["stage_s"]["tune"] = t.s();
   st_["stage"] = "eval";
@@ -601,16 +635,21 @@ void Fit::stage_eval() {
         {"model", "export", (work_ / "best-ap.ckpt").string(), "--out",
          (out_ / "model.ckpt").string(), "--force"});
   const json& inf = st_["inference"];
-  pprnet::io::write_json_file(
-      (out_ / "inference.json").string(),
-      {{"visibility_threshold", inf["visibility_threshold"]},
-       {"min_members", inf["min_members"]},
-       {"score", inf.value("score", std::string("visibility"))},
-       {"chosen_on", "validation heaps (seed " + std::to_string(a_.seed + 1) + "), Siléane AP"}});
-  const std::vector<std::string> flags{
+  json inference_file = {
+      {"visibility_threshold", inf["visibility_threshold"]},
+      {"min_members", inf["min_members"]},
+      {"score", inf.value("score", std::string("visibility"))},
+      {"chosen_on", "validation heaps (seed " + std::to_string(a_.seed + 1) + "), Siléane AP"}};
+  std::vector<std::string> flags{
       "--visibility-threshold", fmt::format("{}", inf["visibility_threshold"].get<double>()),
       "--min-members", std::to_string(inf["min_members"].get<int>()), "--score",
       inf.value("score", std::string("visibility"))};
+  if (inf.contains("confidence_select")) {
+    inference_file["confidence_select"] = inf["confidence_select"];
+    flags.insert(flags.end(), {"--confidence-select",
+                               fmt::format("{}", inf["confidence_select"].get<double>())});
+  }
+  pprnet::io::write_json_file((out_ / "inference.json").string(), inference_file);
   json ev = st_.value("eval", json::object());
   struct Run {
     const char* key;
@@ -721,10 +760,17 @@ void Fit::stage_card() {
   const json& inf = st_["inference"];
   md += fmt::format(
       "\n## Inference settings (chosen on validation, `inference.json`)\n\n"
-      "`--visibility-threshold {} --min-members {} --score {}` (validation AP {:.3f}; grid of "
-      "visibility 0.1/0.2/0.35 × cluster size 10/20/40 × score agreement/visibility).\n",
+      "`--visibility-threshold {} --min-members {} --score {}{}` (validation AP {:.3f}; grid of "
+      "visibility 0.1/0.2/0.35 × cluster size 10/20/40 × score agreement/visibility{}).\n",
       inf["visibility_threshold"].get<double>(), inf["min_members"].get<int>(),
-      inf.value("score", std::string("visibility")), inf["val_ap"].get<double>());
+      inf.value("score", std::string("visibility")),
+      inf.contains("confidence_select")
+          ? fmt::format(" --confidence-select {}", inf["confidence_select"].get<double>())
+          : std::string(),
+      inf["val_ap"].get<double>(),
+      inf.contains("confidence_select")
+          ? ", then the confidence head's vote fraction 1/0.5/0.25/0.1 at the best point"
+          : "");
   md += fmt::format(
       "\n## Data and training\n\n"
       "Bulk heaps (`generate --pile bulk`, 1…{} parts, structured-light sensor, per-cycle "
@@ -738,7 +784,8 @@ void Fit::stage_card() {
           (a_.class_balance > 0 ? fmt::format(", class balance α = {}", a_.class_balance)
                                 : std::string()) +
           (a_.rotation.empty() ? std::string()
-                               : fmt::format(", rotation output `{}`", a_.rotation)));
+                               : fmt::format(", rotation output `{}`", a_.rotation)) +
+          (a_.confidence_head ? ", with the PPR-Net++ confidence head" : ""));
   md += fmt::format("\nReproduce: `pprnet fit {}`\n", st_.value("command", std::string()));
   pprnet::io::write_file_atomic((out_ / "README.md").string(), md);
   json summary = st_;
@@ -820,6 +867,9 @@ void setup(CLI::App& root) {
                   "count)^α (0 = the paper)")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
+  cmd->add_flag("--confidence-head", a->confidence_head,
+                "train --confidence-head (PPR-Net++); tune then also picks the fraction of "
+                "confident votes each pose uses (inference.json confidence_select)");
   cmd->add_option("--rotation", a->rotation,
                   "train --rotation: the rotation head's output (euler = the paper's, 6d, quat)")
       ->check(CLI::IsMember(pprnet::model::rotation_output_names()));

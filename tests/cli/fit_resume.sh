@@ -11,7 +11,7 @@ trap 'kill -9 -- -$(cat "$T/pgid" 2>/dev/null) 2>/dev/null || true; rm -rf "$T"'
 fail() { echo "FAIL: $*" >&2; exit 1; }
 ARGS=(fit --part hex_nut --out "$T/model" --work "$T/work" --train-scenes 12 --val-scenes 3
       --test-scenes 3 --max-instances 6 --hours 0.04 --round-minutes 1 --no-icp --ranks 1
-      --rotation 6d)
+      --confidence-head --rotation 6d)
 
 # 1. Start, kill the whole process group once the first training round has
 #    written a checkpoint.
@@ -50,13 +50,17 @@ grep -q -- "--resume" "$T/work/logs/train.log" || fail "no --resume in the train
 "$EXE" model info "$T/model/model.ckpt" > "$T/info" || fail "model info failed"
 grep -q "rotation output 6d" "$T/info" || fail "the model is not a 6d one: $(cat "$T/info")"
 grep -q 'rotation output `6d`' "$T/model/README.md" || fail "the card does not name the rotation"
+# --confidence-head: the network has the head, and tune chose its vote fraction.
+grep -q "confidence head" "$T/info" || fail "the model has no confidence head: $(cat "$T/info")"
+grep -Eq '"confidence_select": (1|0\.5|0\.25|0\.1)' "$T/model/inference.json" || fail "no confidence_select in inference.json: $(cat "$T/model/inference.json")"
+grep -q "confidence head" "$T/model/README.md" || fail "the card does not name the confidence head"
 
 # The settings fit chose are the model's defaults in predict; given options win.
 "$EXE" predict --model "$T/model/model.ckpt" --dataset "$T/work/test" --out "$T/pred" \
   > "$T/out4" 2> "$T/err4" || fail "predict with the fitted model failed: $(tail -3 "$T/err4")"
 grep -q "the model's settings" "$T/err4" || fail "predict did not use inference.json: $(cat "$T/err4")"
 "$EXE" predict --model "$T/model/model.ckpt" --dataset "$T/work/test" --out "$T/pred2" \
-  --visibility-threshold 0.3 --min-members 5 --score visibility > "$T/out5" 2> "$T/err5" || fail "predict failed"
+  --visibility-threshold 0.3 --min-members 5 --score visibility --confidence-select 1 > "$T/out5" 2> "$T/err5" || fail "predict failed"
 ! grep -q "the model's settings" "$T/err5" || fail "inference.json overrode given options"
 # The instance score is one of the tuned settings, in inference.json and on the card.
 grep -Eq '"score": "(agreement|visibility)"' "$T/model/inference.json" || fail "no score in inference.json: $(cat "$T/model/inference.json")"
@@ -71,7 +75,8 @@ grep -q "badmodel/inference.json: score \"best\"" "$T/err6" || fail "the error d
 [ ! -e "$T/pred6" ] || [ -z "$(ls -A "$T/pred6")" ] || fail "results were written despite the error"
 # A confidence_select that is not a fraction: the same kind of error.
 cp -r "$T/model" "$T/badmodel2"
-sed -i '1s/^{/{"confidence_select": 1.5,/' "$T/badmodel2/inference.json"
+sed -i 's/"confidence_select": [0-9.]*/"confidence_select": 1.5/' "$T/badmodel2/inference.json"
+grep -q '"confidence_select": 1.5' "$T/badmodel2/inference.json" || fail "the test could not spoil inference.json"
 if "$EXE" predict --model "$T/badmodel2/model.ckpt" --dataset "$T/work/test" --out "$T/pred7" \
   > "$T/out7" 2> "$T/err7"; then fail "predict took a bad confidence_select"; fi
 grep -q "badmodel2/inference.json: confidence_select 1.5" "$T/err7" || fail "the error does not name the file: $(cat "$T/err7")"
@@ -85,4 +90,8 @@ ROT=("${ARGS[@]}")
 ROT[${#ROT[@]}-1]=quat
 if "$EXE" "${ROT[@]}" > "$T/out6" 2> "$T/err6"; then fail "a changed --rotation was accepted"; fi
 grep -q "rotation" "$T/err6" || fail "the refusal does not name --rotation: $(cat "$T/err6")"
+NOHEAD=()
+for a in "${ARGS[@]}"; do [ "$a" = --confidence-head ] || NOHEAD+=("$a"); done
+if "$EXE" "${NOHEAD[@]}" > "$T/out8" 2> "$T/err8"; then fail "a fit without --confidence-head resumed one with it"; fi
+grep -q "confidence_head" "$T/err8" || fail "the refusal does not name confidence_head: $(cat "$T/err8")"
 echo "fit_resume: ok"
