@@ -197,6 +197,13 @@ void Fit::load_or_init() {
                    "fit: {} was started with {} = {}, not {}: the same options resume it "
                    "(or --restart starts over, or --work another folder)",
                    work_.string(), k, old.contains(k) ? old[k].dump() : "(unset)", v.dump());
+    // An option the fit was started with and that is not given now (those
+    // written only when set: class balance, rotation, confidence head).
+    for (const auto& [k, v] : old.items())
+      PPRNET_CHECK(now.contains(k),
+                   "fit: {} was started with {} = {}, not without it: the same options resume "
+                   "it (or --restart starts over, or --work another folder)",
+                   work_.string(), k, v.dump());
     base_elapsed_ = st_.value("elapsed_s", 0.0);
     std::fprintf(stderr, "fit: resuming %s after %s (stage %s)\n", work_.c_str(),
                  hms(base_elapsed_).c_str(), st_.value("stage", "data").c_str());
