@@ -295,13 +295,19 @@ TEST(Loss, ConfidenceLabelsMarkTheVotesBetterThanHalfTheMeanErrorOnBothCounts) {
 }
 
 TEST(Loss, ConfidenceTermIsTheCrossEntropyOfTheLabelsOverVisiblePoints) {
+  torch::manual_seed(8);
   std::mt19937_64 rng(8);
   const std::vector<ClassSymmetry> classes{finite({Mat3::Identity()}, Vec3(0.02, 0.03, 0.04))};
   const LossTargets t = random_targets(1, rng);
   NetOutput p = random_prediction(t, 1, rng);
-  // Every other point has the right rotation (so some votes are good).
+  // Every other point votes exactly (so some votes are good whatever the
+  // random draw); the others have random rotations.
   p.rotations = p.rotations.clone();
-  for (int64_t i = 0; i < N; i += 2) p.rotations.select(1, i).copy_(t.rotations.select(1, i));
+  p.centres = p.centres.clone();
+  for (int64_t i = 0; i < N; i += 2) {
+    p.rotations.select(1, i).copy_(t.rotations.select(1, i));
+    p.centres.select(1, i).copy_(t.centres.select(1, i));
+  }
   // Without a confidence head there is no such term.
   EXPECT_FALSE(compute_loss(p, t, classes).confidence.defined());
   // Logits that agree with the labels score lower than ones that contradict them.
