@@ -316,15 +316,12 @@ TEST(Loss, ConfidenceTermIsTheCrossEntropyOfTheLabelsOverVisiblePoints) {
                                                 t.rotations.reshape({B * N, 3, 3}), classes[0]);
   // Labels per sample (the loss is per sample, as the trainer calls it).
   LossTargets t0 = t;
-  NetOutput p0 = p;
   auto first = [](const torch::Tensor& x) { return x.narrow(0, 0, 1); };
   t0.centres = first(t.centres);
   t0.rotations = first(t.rotations);
   t0.visibility = first(t.visibility);
   t0.class_ids = first(t.class_ids);
-  p0.centres = first(p.centres);
-  p0.rotations = first(p.rotations);
-  p0.visibility = first(p.visibility);
+  NetOutput p0 = p.sample(0);
   const torch::Tensor fg = t0.visibility.reshape({N}) > 0;
   const torch::Tensor y = confidence_targets(tdist.narrow(0, 0, N), rdist.narrow(0, 0, N), fg);
   ASSERT_GT(y.sum().item<float>(), 0.f);

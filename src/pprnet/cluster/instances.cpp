@@ -139,20 +139,24 @@ Instance average_mode(const PointPredictions& p, const Mode& mode, const ClassSy
     voters.resize(keep);
     std::sort(voters.begin(), voters.end());
   }
+  const bool selected = voters.size() < mode.members.size();
   Vec3 t = Vec3::Zero();
-  std::vector<Mat3> Rv(voters.size());
+  std::vector<Mat3> Rv;  // the voters' rotations when they are not all members
+  if (selected) Rv.resize(voters.size());
   std::vector<double> w;
   if (o.weight_by_visibility) w.resize(voters.size());
   for (size_t k = 0; k < voters.size(); ++k) {
     const int64_t i = mode.members[voters[k]];
     t += Vec3(p.centres[3 * i], p.centres[3 * i + 1], p.centres[3 * i + 2]);
-    Rv[k] = Rs[voters[k]];
+    if (selected) Rv[k] = Rs[voters[k]];
     if (!w.empty()) w[k] = std::clamp(static_cast<double>(p.visibility[i]), 1e-3, 1.0);
   }
+  const std::vector<Mat3>& R_votes = selected ? Rv : Rs;
   const double cnt = static_cast<double>(mode.members.size());
   inst.pose.t = t / static_cast<double>(voters.size());
-  inst.pose.R = o.symmetry_aware ? average_rotations(Rv, cls.symmetry, cls.Lambda, w, o.rotation)
-                                 : quaternion_average(Rv, w);
+  inst.pose.R = o.symmetry_aware
+                    ? average_rotations(R_votes, cls.symmetry, cls.Lambda, w, o.rotation)
+                    : quaternion_average(R_votes, w);
   inst.mean_visibility = vis / cnt;
   inst.mean_confidence /= cnt;
   // How tightly the votes agree (instances.h): RMS centre distance, median

@@ -138,6 +138,20 @@ NetOutput PPRNetImpl::forward(const torch::Tensor& xyz, const torch::Tensor& fea
   return out;
 }
 
+NetOutput NetOutput::sample(int64_t i) const {
+  auto n = [&](const torch::Tensor& t) { return t.defined() ? t.narrow(0, i, 1) : t; };
+  NetOutput s;
+  s.centres = n(centres);
+  s.offsets = n(offsets);
+  s.rotation_params = n(rotation_params);
+  s.rotations = n(rotations);
+  s.visibility = n(visibility);
+  s.logits = n(logits);
+  s.confidence = n(confidence);
+  s.features = n(features);
+  return s;
+}
+
 torch::Tensor euler_to_matrix(const torch::Tensor& angles) {
   PPRNET_CHECK(angles.dim() >= 1 && angles.size(-1) == 3,
                "euler_to_matrix: angles must be [..., 3], got {}", c10::str(angles.sizes()));

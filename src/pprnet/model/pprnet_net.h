@@ -47,6 +47,8 @@ struct NetOutput {
   /// is good); undefined without a confidence head.
   torch::Tensor confidence;
   torch::Tensor features;    ///< [B, F, N] backbone features
+  /// Cloud i alone (every defined field narrowed to batch 1; views).
+  NetOutput sample(int64_t i) const;
 };
 
 class PPRNetImpl : public torch::nn::Module {

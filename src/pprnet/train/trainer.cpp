@@ -147,20 +147,6 @@ class BatchLoader {
   std::vector<std::thread> threads_;
 };
 
-model::NetOutput slice(const model::NetOutput& o, int64_t i) {
-  model::NetOutput s;
-  auto n = [&](const torch::Tensor& t) { return t.defined() ? t.narrow(0, i, 1) : t; };
-  s.centres = n(o.centres);
-  s.offsets = n(o.offsets);
-  s.rotation_params = n(o.rotation_params);
-  s.rotations = n(o.rotations);
-  s.visibility = n(o.visibility);
-  s.logits = n(o.logits);
-  s.confidence = n(o.confidence);
-  s.features = n(o.features);
-  return s;
-}
-
 struct Terms {
   double total = 0, translation = 0, rotation = 0, visibility = 0, semantic = 0, confidence = 0;
   void add(const model::LossTerms& t, double w) {
@@ -189,7 +175,7 @@ torch::Tensor batch_loss(const model::NetOutput& out, const Batch& b,
     t.rotations = b.rotations.narrow(0, i, 1);
     t.visibility = b.visibility.narrow(0, i, 1);
     t.class_ids = b.class_ids.narrow(0, i, 1);
-    const model::LossTerms lt = model::compute_loss(slice(out, i), t, classes, lo);
+    const model::LossTerms lt = model::compute_loss(out.sample(i), t, classes, lo);
     terms.add(lt, 1.0 / static_cast<double>(B));
     total = total.defined() ? total + lt.total : lt.total;
   }
@@ -293,12 +279,14 @@ TrainReport train(const TrainOptions& o) {
   model::NetConfig cfg;
   const bool init = !(o.resume && have_last) && !o.init_from.empty();
   int64_t init_classes = 0, init_points = 0;  // of the --init-from checkpoint
+  bool init_confidence = false;               // its network has a confidence head
   if (o.resume && have_last) {
     cfg = model::read_checkpoint_config(last_path);
   } else if (init) {
     cfg = model::read_checkpoint_config(o.init_from);  // the network of the weights
     init_classes = cfg.num_classes;
     init_points = cfg.npoints;
+    init_confidence = cfg.has_confidence_head();
   } else if (!o.config_override.is_null() && !o.config_override.empty()) {
     cfg = model::net_config_from_json(o.config_override, "config override");
   } else {
@@ -321,8 +309,6 @@ TrainReport train(const TrainOptions& o) {
                  o.num_points, last_path, cfg.npoints);
     cfg.npoints = o.num_points;
   }
-  bool init_confidence = false;  // the --init-from checkpoint's network has a confidence head
-  if (init) init_confidence = cfg.has_confidence_head();
   if (o.confidence_head) {
     PPRNET_CHECK(!(o.resume && have_last) || cfg.has_confidence_head(),
                  "--confidence-head: the run in {} was started without one; drop "
