@@ -200,7 +200,9 @@ TEST_F(CheckpointTest, InitMatchingWeightsAddsAFreshConfidenceHead) {
   for (const auto& p : with->named_parameters()) {
     const bool is_fresh = std::find(fresh.begin(), fresh.end(), p.key()) != fresh.end();
     EXPECT_EQ(is_fresh, p.key().rfind("confidence_head", 0) == 0) << p.key();
-    if (!is_fresh) EXPECT_TRUE(torch::equal(p.value(), src[p.key()])) << p.key();
+    if (!is_fresh) {
+      EXPECT_TRUE(torch::equal(p.value(), src[p.key()])) << p.key();
+    }
   }
   // And back: a head-less network from the head's checkpoint takes all it has.
   save_checkpoint(path("with.ckpt"), with);

@@ -399,9 +399,12 @@ TEST(Loss, GradientsReachEveryParameterOfEveryHead) {
                           p.key().rfind("rotation_head", 0) == 0 ||
                           p.key().rfind("visibility_head", 0) == 0;
         const double g = p.value().grad().defined() ? p.value().grad().abs().sum().item<double>() : 0;
-        if (head) EXPECT_EQ(g, 0.0) << p.key();
-        if (p.key().rfind("confidence_head", 0) == 0 || p.key().rfind("fp0", 0) == 0)
+        if (head) {
+          EXPECT_EQ(g, 0.0) << p.key();
+        }
+        if (p.key().rfind("confidence_head", 0) == 0 || p.key().rfind("fp0", 0) == 0) {
           EXPECT_GT(g, 0.0) << p.key();
+        }
       }
     }
   }

@@ -146,6 +146,37 @@ TEST(NetConfig, MacCountOfASmallNetworkByHand) {
   EXPECT_DOUBLE_EQ(m.total(), m.sa + m.fp + m.heads);
 }
 
+// As run, a level whose grouped input (3 + C) is at least as wide as its first
+// layer runs that layer per input point (plus the centres' 3 coordinates),
+// the rest per neighbour slot; a narrower one is counted as nominal.
+TEST(NetConfig, MacCountAsRunProjectsTheWideLevelsFirst) {
+  NetConfig c;
+  c.npoints = 100;
+  c.num_classes = 1;
+  SALevel a;  // grouped input 3 < 8: grouped first
+  a.npoint = 20;
+  a.radius = {1.0};
+  a.nsample = {4};
+  a.mlps = {{8, 16}};
+  SALevel b;  // grouped input 16 + 3 = 19 ≥ 10: projected first
+  b.npoint = 5;
+  b.radius = {2.0};
+  b.nsample = {6};
+  b.mlps = {{10, 12}};
+  c.sa = {a, b};
+  c.fp = {{12}, {12}};
+  c.validate();
+  const MacCount nominal = count_macs(c, 100), run = count_macs(c, 100, MacMode::AsRun);
+  EXPECT_DOUBLE_EQ(nominal.sa, 20.0 * 4 * (3 * 8 + 8 * 16) + 5.0 * 6 * (19 * 10 + 10 * 12));
+  EXPECT_DOUBLE_EQ(run.sa, 20.0 * 4 * (3 * 8 + 8 * 16) +
+                               (20.0 * 19 * 10 + 5.0 * 3 * 10 + 5.0 * 6 * 10 * 12));
+  EXPECT_DOUBLE_EQ(run.fp, nominal.fp);
+  EXPECT_DOUBLE_EQ(run.heads, nominal.heads);
+  EXPECT_FALSE(sa_projects_first(3, {8, 16}));
+  EXPECT_TRUE(sa_projects_first(19, {10, 12}));
+  EXPECT_TRUE(sa_projects_first(10, {10, 12}));
+}
+
 TEST(NetConfig, FastPresetIsMuchCheaperThanPaper) {
   const double paper = count_macs(paper_preset(), 16384).total();
   const double fast = count_macs(fast_preset(), 4096).total();

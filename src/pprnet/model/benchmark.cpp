@@ -127,6 +127,7 @@ PresetTiming time_preset(const std::string& name, const NetBenchOptions& o, doub
   t.preset = name;
   t.npoints = cfg.npoints;
   t.gmacs = count_macs(cfg, cfg.npoints).total() / 1e9;
+  t.gmacs_as_run = count_macs(cfg, cfg.npoints, MacMode::AsRun).total() / 1e9;
   torch::manual_seed(0);
   PPRNet net(cfg);
   t.parameters = net->num_parameters();
@@ -223,6 +224,7 @@ nlohmann::json to_json(const NetBenchReport& r) {
                      {"npoints", p.npoints},
                      {"parameters", p.parameters},
                      {"gmacs", p.gmacs},
+                     {"gmacs_as_run", p.gmacs_as_run},
                      {"forward_ms", p.forward_ms},
                      {"achieved_gflops", p.achieved_gflops},
                      {"fraction_of_mm", p.fraction_of_mm}};
@@ -256,10 +258,11 @@ std::string to_text(const NetBenchReport& r) {
   }
   for (const auto& p : r.presets) {
     s += fmt::format(
-        "\npreset {} ({} points, {:.2f} M parameters, {:.2f} G MACs)\n"
-        "  forward (batch 1, eval):         {:8.1f} ms   {:.1f} GFLOP/s = {:.0f}% of mm\n",
-        p.preset, p.npoints, p.parameters / 1e6, p.gmacs, p.forward_ms, p.achieved_gflops,
-        100.0 * p.fraction_of_mm);
+        "\npreset {} ({} points, {:.2f} M parameters, {:.2f} G MACs; {:.2f} G as run)\n"
+        "  forward (batch 1, eval):         {:8.1f} ms   {:.1f} GFLOP/s = {:.0f}% of mm"
+        " (nominal MACs)\n",
+        p.preset, p.npoints, p.parameters / 1e6, p.gmacs, p.gmacs_as_run, p.forward_ms,
+        p.achieved_gflops, 100.0 * p.fraction_of_mm);
     if (p.forward_ref_ms > 0)
       s += fmt::format("  forward with plain-torch ops:    {:8.1f} ms   speedup {:.2f}x\n",
                        p.forward_ref_ms, p.forward_speedup_vs_torch_ops);

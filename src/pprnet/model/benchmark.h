@@ -51,12 +51,13 @@ struct OpTiming {
 struct PresetTiming {
   std::string preset;
   int64_t npoints = 0, parameters = 0;
-  double gmacs = 0;           ///< conv multiply-accumulates per forward, 1e9
+  double gmacs = 0;           ///< conv multiply-accumulates per forward, 1e9 (nominal)
+  double gmacs_as_run = 0;    ///< the same as pprnet executes them (MacMode::AsRun)
   double forward_ms = 0;      ///< custom ops
   double forward_ref_ms = 0;  ///< reference ops (0 when not measured)
   double forward_speedup_vs_torch_ops = 0;
   std::string reference_error;  ///< why the reference-ops run failed, if it did
-  double achieved_gflops = 0;   ///< 2·MACs / forward time
+  double achieved_gflops = 0;   ///< 2·nominal MACs / forward time (effective)
   double fraction_of_mm = 0;    ///< achieved / mm_gflops
   int train_batch = 0;
   double train_ms_per_sample = 0;  ///< forward + loss + backward, per cloud

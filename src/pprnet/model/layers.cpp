@@ -5,6 +5,7 @@
 #include <ATen/Parallel.h>
 
 #include <algorithm>
+#include <functional>
 
 namespace pprnet::model {
 
@@ -113,29 +114,45 @@ torch::Tensor SharedMLPImpl::forward(const torch::Tensor& x) {
   return out.view(out_shape);
 }
 
-torch::Tensor SharedMLPImpl::layers(torch::Tensor h, bool fold) {
-  for (size_t i = 0; i < convs_.size(); ++i) {
-    const auto& conv = convs_[i];
-    const int64_t cout = conv->options.out_channels();
-    const int64_t cin = conv->options.in_channels();
-    torch::Tensor W = conv->weight.view({cout, cin});
-    if (i >= bns_.size()) {  // last, linear layer
-      h = conv1x1(h, W, conv->bias);
-      continue;
-    }
-    auto& bn = bns_[i];
-    if (fold) {
-      // y = γ (Wx − μ)/σ + β = (s W) x + (β − s μ), s = γ/σ.
-      torch::Tensor s = bn->weight / torch::sqrt(bn->running_var + bn->options.eps());
-      torch::Tensor Wf = W * s.unsqueeze(1);
-      torch::Tensor bf = bn->bias - s * bn->running_mean;
-      h = conv1x1(h, Wf, bf);
-    } else {
-      h = bn->forward(conv1x1(h, W, torch::Tensor()));
-    }
-    h.relu_();
+std::pair<torch::Tensor, torch::Tensor> SharedMLPImpl::linear_map(size_t i, bool fold) const {
+  const auto& conv = convs_[i];
+  const torch::Tensor W =
+      conv->weight.view({conv->options.out_channels(), conv->options.in_channels()});
+  if (i >= bns_.size()) return {W, conv->bias};  // last, linear layer
+  if (!fold) return {W, torch::Tensor()};
+  // y = γ (Wx − μ)/σ + β = (s W) x + (β − s μ), s = γ/σ.
+  const auto& bn = bns_[i];
+  torch::Tensor s = bn->weight / torch::sqrt(bn->running_var + bn->options.eps());
+  return {W * s.unsqueeze(1), bn->bias - s * bn->running_mean};
+}
+
+std::pair<torch::Tensor, torch::Tensor> SharedMLPImpl::linear_map(size_t i) const {
+  return linear_map(i, !is_training());
+}
+
+torch::Tensor SharedMLPImpl::finish_layer(size_t i, torch::Tensor h, bool fold) {
+  if (i >= bns_.size()) return h;
+  if (!fold) h = bns_[i]->forward(h);
+  return h.relu_();
+}
+
+torch::Tensor SharedMLPImpl::layers(torch::Tensor h, bool fold, size_t from) {
+  for (size_t i = from; i < convs_.size(); ++i) {
+    auto [W, b] = linear_map(i, fold);
+    h = finish_layer(i, conv1x1(h, W, b), fold);
   }
   return h;
+}
+
+torch::Tensor SharedMLPImpl::forward_after_first_linear(const torch::Tensor& pre) {
+  PPRNET_CHECK(pre.dim() >= 3 && pre.size(1) == opts_.widths.front(),
+               "SharedMLP: expected layer 0's output [B, {}, *], got {}", opts_.widths.front(),
+               c10::str(pre.sizes()));
+  const bool fold = !is_training();
+  std::vector<int64_t> out_shape = pre.sizes().vec();
+  out_shape[1] = opts_.widths.back();
+  torch::Tensor h = finish_layer(0, pre.reshape({pre.size(0), pre.size(1), -1}), fold);
+  return layers(h, fold, 1).view(out_shape);
 }
 
 // ---------------------------------------------------------------------------
@@ -154,6 +171,15 @@ SetAbstractionImpl::SetAbstractionImpl(const SALevel& level, int64_t in_channels
 
 void SetAbstractionImpl::set_bn_momentum(double m) {
   for (auto& mlp : mlps_) mlp->set_bn_momentum(m);
+}
+
+bool SetAbstractionImpl::projects_first(size_t k) const {
+  switch (order_) {
+    case FirstLayerOrder::GroupThenProject: return false;
+    case FirstLayerOrder::ProjectThenGroup: return true;
+    case FirstLayerOrder::Auto: break;
+  }
+  return sa_projects_first(in_channels_ + 3, level_.mlps[k]);
 }
 
 SetAbstractionImpl::Output SetAbstractionImpl::forward(const torch::Tensor& xyz,
@@ -181,6 +207,15 @@ SetAbstractionImpl::Output SetAbstractionImpl::forward(const torch::Tensor& xyz,
   // Grouped source: relative xyz first, then the features (as the reference).
   const torch::Tensor source = in_channels_ > 0 ? torch::cat({xyz_t, features}, 1) : xyz_t;
   const torch::Tensor centre = new_xyz_t.unsqueeze(-1);  // [B, 3, M, 1]
+  // Project-first scales: the points' and the centres' coordinates relative
+  // to the centres' mean (a constant shift: W·(x − c) is unchanged).
+  torch::Tensor shifted_source, shifted_centres;
+  for (size_t k = 0; k < mlps_.size() && !shifted_source.defined(); ++k) {
+    if (!projects_first(k)) continue;
+    const torch::Tensor origin = new_xyz_t.mean(2, /*keepdim=*/true);  // [B, 3, 1]
+    shifted_centres = new_xyz_t - origin;                               // [B, 3, M]
+    shifted_source = in_channels_ > 0 ? torch::cat({xyz_t - origin, features}, 1) : xyz_t - origin;
+  }
   std::vector<torch::Tensor> pooled;
   pooled.reserve(mlps_.size());
   // Inference (eval mode, no autograd): centres are processed in chunks
@@ -197,23 +232,40 @@ SetAbstractionImpl::Output SetAbstractionImpl::forward(const torch::Tensor& xyz,
       torch::NoGradGuard no_grad;
       nbr = P.ball_query(out.xyz, xyz_c, level_.radius[k], level_.nsample[k]);  // [B, M, K]
     }
+    auto& mlp = mlps_[k];
     const int64_t K = nbr.size(2);
-    const int64_t len =
-        cache_chunk_length(4 * K * widest_of(source.size(1), level_.mlps[k]) * B, 8, M);
+    // What is grouped (gathered per neighbour slot), and how a chunk of
+    // centres [m0, m0 + n) goes through the MLP from it.
+    torch::Tensor grouped_source, centre_term;
+    std::function<torch::Tensor(const torch::Tensor&, int64_t, int64_t)> run;
+    if (projects_first(k)) {
+      auto [W, b] = mlp->linear_map(0);                          // [C', 3 + C]
+      grouped_source = conv1x1(shifted_source, W, b);            // [B, C', N]
+      centre_term = conv1x1(shifted_centres, W.narrow(1, 0, 3), torch::Tensor())
+                        .unsqueeze(-1);                           // [B, C', M, 1]
+      run = [&](const torch::Tensor& idx, int64_t m0, int64_t n) {
+        torch::Tensor pre = P.group_points(grouped_source, idx);  // [B, C', n, K]
+        pre.sub_(centre_term.narrow(2, m0, n));
+        return mlp->forward_after_first_linear(pre);
+      };
+    } else {
+      grouped_source = source;
+      run = [&](const torch::Tensor& idx, int64_t m0, int64_t n) {
+        torch::Tensor grouped = P.group_points(source, idx);  // [B, 3 + C, n, K]
+        grouped.narrow(1, 0, 3).sub_(centre.narrow(2, m0, n));
+        return mlp->forward(grouped);
+      };
+    }
+    const int64_t len = cache_chunk_length(
+        4 * K * widest_of(grouped_source.size(1), level_.mlps[k]) * B, 8, M);
     if (!chunked || len >= M) {
-      torch::Tensor grouped = P.group_points(source, nbr);  // [B, 3 + C, M, K]
-      grouped.narrow(1, 0, 3).sub_(centre);
-      torch::Tensor h = mlps_[k]->forward(grouped);  // [B, C', M, K]
-      pooled.push_back(std::get<0>(h.max(-1)));      // [B, C', M]
+      pooled.push_back(std::get<0>(run(nbr, 0, M).max(-1)));  // [B, C', M]
       continue;
     }
-    torch::Tensor result = torch::empty({B, mlps_[k]->out_channels(), M}, source.options());
-    auto& mlp = mlps_[k];
+    torch::Tensor result = torch::empty({B, mlp->out_channels(), M}, source.options());
     for_each_chunk(M, len, [&](int64_t m0, int64_t n) {
-      torch::Tensor grouped = P.group_points(source, nbr.narrow(1, m0, n).contiguous());
-      grouped.narrow(1, 0, 3).sub_(centre.narrow(2, m0, n));
-      torch::Tensor h = mlp->forward(grouped);        // [B, C', n, K]
-      result.narrow(2, m0, n).copy_(h.amax(-1));  // values only: no indices to track
+      // values only: no indices to track
+      result.narrow(2, m0, n).copy_(run(nbr.narrow(1, m0, n).contiguous(), m0, n).amax(-1));
     });
     pooled.push_back(result);
   }

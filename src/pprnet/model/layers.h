@@ -15,6 +15,7 @@
 #include <torch/torch.h>
 
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace pprnet::model {
@@ -44,9 +45,23 @@ class SharedMLPImpl : public torch::nn::Module {
   int64_t out_channels() const { return opts_.widths.back(); }
   void set_bn_momentum(double m);
 
+  /// Layer i's linear map (W [Cout, Cin], bias or undefined) as forward
+  /// applies it: in eval mode with the BN folded in.
+  std::pair<torch::Tensor, torch::Tensor> linear_map(size_t i) const;
+  /// The rest of forward given layer 0's linear output `pre` [B, widths[0],
+  /// *] (= conv0(x), with linear_map(0)): layer 0's BN (training) and ReLU,
+  /// then layers 1…; [B, widths.back(), *]. forward(x) equals
+  /// forward_after_first_linear(conv0(x)).
+  torch::Tensor forward_after_first_linear(const torch::Tensor& pre);
+
  private:
-  /// The layers on h [B, in_channels, L] (fold: eval-mode BN folded in).
-  torch::Tensor layers(torch::Tensor h, bool fold);
+  /// Layers from..end on h [B, C, L] (fold: eval-mode BN folded in); layer
+  /// `from` starts from its input.
+  torch::Tensor layers(torch::Tensor h, bool fold, size_t from = 0);
+  std::pair<torch::Tensor, torch::Tensor> linear_map(size_t i, bool fold) const;
+  /// Layer i's BN (unless folded) and ReLU on its linear output (none for a
+  /// last linear layer).
+  torch::Tensor finish_layer(size_t i, torch::Tensor h, bool fold);
 
   SharedMLPOptions opts_;
   std::vector<torch::nn::Conv1d> convs_;
@@ -59,6 +74,20 @@ TORCH_MODULE(SharedMLP);
 /// `radius` of each centre (ball query), their coordinates relative to the
 /// centre concatenated before their features, a shared MLP and a max over
 /// the neighbourhood; the scales' outputs are concatenated.
+///
+/// The MLP's first layer is linear in the grouped input, W·[x_j − c; f_j] =
+/// W·[x_j; f_j] − W_xyz·c, so it can run before the grouping: once per
+/// input point (N) instead of once per neighbour slot (M·K, 2–8× more in the
+/// presets), then the grouping gathers its C' outputs and subtracts the
+/// centre's term. Exact in arithmetic (coordinates are taken relative to
+/// the centres' mean first, so float32 cancellation stays at the size of the
+/// neighbourhood, not of the camera distance); the same weights, batch
+/// statistics and gradients. `Auto` (the default) projects first where the
+/// grouped input is at least as wide as the first layer (C + 3 ≥ C': every
+/// level but the first, whose 3 coordinates would become 32+ channels to
+/// gather); docs/performance.md, "Project, then group".
+enum class FirstLayerOrder { Auto, GroupThenProject, ProjectThenGroup };
+
 class SetAbstractionImpl : public torch::nn::Module {
  public:
   /// `in_channels`: feature channels of the input points (0 = xyz only).
@@ -73,11 +102,15 @@ class SetAbstractionImpl : public torch::nn::Module {
   int64_t out_channels() const { return level_.out_channels(); }
   void set_backend(ops::Backend b) { backend_ = b; }
   void set_bn_momentum(double m);
+  void set_first_layer_order(FirstLayerOrder o) { order_ = o; }
+  /// Whether scale k's first layer runs before the grouping (as forward does).
+  bool projects_first(size_t k) const;
 
  private:
   SALevel level_;
   int64_t in_channels_;
   ops::Backend backend_ = ops::Backend::Custom;
+  FirstLayerOrder order_ = FirstLayerOrder::Auto;
   std::vector<SharedMLP> mlps_;
 };
 TORCH_MODULE(SetAbstraction);

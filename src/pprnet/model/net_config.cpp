@@ -236,13 +236,26 @@ double mlp_macs(int64_t cin, const std::vector<int64_t>& widths, double elements
 }
 }  // namespace
 
-MacCount count_macs(const NetConfig& c, int64_t npoints) {
+bool sa_projects_first(int64_t grouped_channels, const std::vector<int64_t>& mlp) {
+  return !mlp.empty() && grouped_channels >= mlp.front();
+}
+
+MacCount count_macs(const NetConfig& c, int64_t npoints, MacMode mode) {
   MacCount r;
   std::vector<int64_t> channels{c.input_feature_dims};  // per level, level 0 = input
   std::vector<int64_t> counts{npoints};
   for (const auto& s : c.sa) {
-    for (size_t k = 0; k < s.mlps.size(); ++k)
-      r.sa += mlp_macs(channels.back() + 3, s.mlps[k], double(s.npoint) * double(s.nsample[k]));
+    const int64_t cin = channels.back() + 3;
+    for (size_t k = 0; k < s.mlps.size(); ++k) {
+      const double slots = double(s.npoint) * double(s.nsample[k]);
+      if (mode == MacMode::AsRun && sa_projects_first(cin, s.mlps[k])) {
+        const double w0 = double(s.mlps[k].front());
+        r.sa += double(cin) * w0 * double(counts.back()) + 3.0 * w0 * double(s.npoint) +
+                mlp_macs(s.mlps[k].front(), {s.mlps[k].begin() + 1, s.mlps[k].end()}, slots);
+      } else {
+        r.sa += mlp_macs(cin, s.mlps[k], slots);
+      }
+    }
     channels.push_back(s.out_channels());
     counts.push_back(s.npoint);
   }

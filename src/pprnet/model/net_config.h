@@ -101,6 +101,13 @@ NetConfig net_config_from_json(const nlohmann::json& j, const std::string& where
 /// detached offset (3), rotation parameters and visibility (1).
 int64_t confidence_extra_inputs(const NetConfig& c);
 
+/// Whether a set abstraction scale whose grouped input has
+/// `grouped_channels` (3 + feature channels) runs its MLP's first layer
+/// before the grouping (layers.h, FirstLayerOrder::Auto): where the grouped
+/// input is at least as wide as that layer, so gathering its outputs moves
+/// no more data than gathering its inputs.
+bool sa_projects_first(int64_t grouped_channels, const std::vector<int64_t>& mlp);
+
 /// Multiply-accumulate counts of the network's 1x1 convolutions (all layers
 /// of SA, FP and heads) for one cloud of `npoints` points, batch 1. BN, ReLU,
 /// pooling and point operators are not counted.
@@ -108,6 +115,11 @@ struct MacCount {
   double sa = 0, fp = 0, heads = 0;
   double total() const { return sa + fp + heads; }
 };
-MacCount count_macs(const NetConfig& c, int64_t npoints);
+/// Nominal: every SA layer once per neighbour slot (centres × nsample), the
+/// network as the paper defines it (the figure the throughput goals use).
+/// AsRun: what pprnet executes — project-first scales (sa_projects_first)
+/// run their first layer once per input point plus 3 channels per centre.
+enum class MacMode { Nominal, AsRun };
+MacCount count_macs(const NetConfig& c, int64_t npoints, MacMode mode = MacMode::Nominal);
 
 }  // namespace pprnet::model

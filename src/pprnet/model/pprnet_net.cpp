@@ -62,6 +62,10 @@ void PPRNetImpl::set_backend(ops::Backend b) {
   for (auto& f : fp_) f->set_backend(b);
 }
 
+void PPRNetImpl::set_first_layer_order(FirstLayerOrder o) {
+  for (auto& s : sa_) s->set_first_layer_order(o);
+}
+
 void PPRNetImpl::set_bn_momentum(double m) {
   PPRNET_CHECK(m > 0 && m <= 1, "BN momentum must be in (0, 1] (got {})", m);
   for (auto& s : sa_) s->set_bn_momentum(m);

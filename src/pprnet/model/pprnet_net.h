@@ -65,6 +65,9 @@ class PPRNetImpl : public torch::nn::Module {
   /// Point operators used by every layer (default ops::Backend::Custom).
   void set_backend(ops::Backend b);
   ops::Backend backend() const { return backend_; }
+  /// Where every set abstraction runs its MLPs' first layer (default Auto;
+  /// the same outputs either way: layers.h, FirstLayerOrder).
+  void set_first_layer_order(FirstLayerOrder o);
   /// Sets every BN layer's momentum (PyTorch convention; the reference
   /// schedule: 0.5 × 0.5^⌊epoch/80⌋, floor 0.001).
   void set_bn_momentum(double m);
