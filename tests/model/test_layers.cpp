@@ -1,6 +1,6 @@
 // Set abstraction: its MLP's first layer run before the grouping
-// (FirstLayerOrder::ProjectThenGroup) must give what the grouped tensor run
-// through the MLP gives (GroupThenProject) — outputs, batch statistics and
+// (FirstLayerOrder::ProjectFirst) must give what the grouped tensor run
+// through the MLP gives (GatherFirst) — outputs, batch statistics and
 // gradients, in training and in eval mode, one shot and chunked.
 #include "pprnet/model/layers.h"
 
@@ -65,9 +65,9 @@ TEST(SetAbstraction, AutoProjectsFirstWhereTheGroupedInputIsAtLeastAsWide) {
   SetAbstraction narrow(l, 1, 0.5, 1e-5);  // 4 channels: ≥ 4, < 5
   EXPECT_TRUE(narrow->projects_first(0));
   EXPECT_FALSE(narrow->projects_first(1));
-  narrow->set_first_layer_order(FirstLayerOrder::GroupThenProject);
+  narrow->set_first_layer_order(FirstLayerOrder::GatherFirst);
   EXPECT_FALSE(narrow->projects_first(0));
-  xyz_only->set_first_layer_order(FirstLayerOrder::ProjectThenGroup);
+  xyz_only->set_first_layer_order(FirstLayerOrder::ProjectFirst);
   EXPECT_TRUE(xyz_only->projects_first(1));
 }
 
@@ -80,7 +80,7 @@ TEST(SetAbstraction, ProjectFirstEqualsGroupFirstInTrainingWithGradients) {
   std::vector<torch::Tensor> out, feature_grad;
   std::vector<std::vector<torch::Tensor>> param_grad;
   std::vector<std::vector<torch::Tensor>> running;
-  for (FirstLayerOrder o : {FirstLayerOrder::GroupThenProject, FirstLayerOrder::ProjectThenGroup}) {
+  for (FirstLayerOrder o : {FirstLayerOrder::GatherFirst, FirstLayerOrder::ProjectFirst}) {
     torch::manual_seed(8);
     SetAbstraction copy(two_scale_level(), C, 0.5, 1e-5);
     copy->to(torch::kDouble);
@@ -127,9 +127,9 @@ TEST(SetAbstraction, ProjectFirstEqualsGroupFirstInEvalOneShotAndChunked) {
   randomise_batch_norms(*sa, 5);
   sa->eval();
   const Inputs in = random_inputs(B, N, C, torch::kDouble, 4);
-  sa->set_first_layer_order(FirstLayerOrder::GroupThenProject);
+  sa->set_first_layer_order(FirstLayerOrder::GatherFirst);
   const torch::Tensor ref = sa->forward(in.xyz, in.features).features.detach();
-  sa->set_first_layer_order(FirstLayerOrder::ProjectThenGroup);
+  sa->set_first_layer_order(FirstLayerOrder::ProjectFirst);
   const torch::Tensor one_shot = sa->forward(in.xyz, in.features).features.detach();
   torch::Tensor chunked;
   {
@@ -152,16 +152,75 @@ TEST(SetAbstraction, ProjectFirstKeepsFloat32PrecisionFarFromTheOrigin) {
   sa->eval();
   torch::NoGradGuard ng;
   const Inputs in = random_inputs(B, N, C, torch::kFloat, 7);
-  sa->set_first_layer_order(FirstLayerOrder::ProjectThenGroup);
+  sa->set_first_layer_order(FirstLayerOrder::ProjectFirst);
   const torch::Tensor fast = sa->forward(in.xyz, in.features).features;
   sa->to(torch::kDouble);
-  sa->set_first_layer_order(FirstLayerOrder::GroupThenProject);
+  sa->set_first_layer_order(FirstLayerOrder::GatherFirst);
   const torch::Tensor exact =
       sa->forward(in.xyz.to(torch::kDouble), in.features.to(torch::kDouble)).features;
   const double scale = exact.abs().max().item<double>();
   ASSERT_GT(scale, 0);
   EXPECT_LT(worst(fast.to(torch::kDouble), exact) / scale, 1e-5);
 }
+
+// Feature propagation: the first layer's interpolated part projected on the
+// known points, then interpolated, plus the skip part, equals the
+// concatenation through the MLP — with and without skip features, training
+// (gradients to both inputs and every parameter) and eval (folded BN, chunked).
+class FeaturePropagationOrder : public ::testing::TestWithParam<bool> {};
+
+TEST_P(FeaturePropagationOrder, ProjectFirstEqualsGatherFirst) {
+  const bool skip = GetParam();
+  const int64_t B = 2, n = 1500, m = 300, C1 = skip ? 5 : 0, C2 = 9;
+  const std::vector<int64_t> widths = {8, 400, 6};  // wide enough for eval to chunk
+  torch::manual_seed(11);
+  const torch::Tensor unknown = torch::rand({B, n, 3}, torch::kDouble) + 1000.0;
+  const torch::Tensor known = torch::rand({B, m, 3}, torch::kDouble) + 1000.0;
+  const torch::Tensor fu = skip ? torch::randn({B, C1, n}, torch::kDouble) : torch::Tensor();
+  const torch::Tensor fk = torch::randn({B, C2, m}, torch::kDouble);
+  FeaturePropagation fp(C1 + C2, widths, 0.5, 1e-5);
+  fp->to(torch::kDouble);
+  EXPECT_TRUE(fp->projects_first(C2));       // 9 ≥ 8
+  EXPECT_FALSE(fp->projects_first(7));       // 7 < 8
+  // Training: outputs and gradients.
+  std::vector<torch::Tensor> out, grads;
+  for (FirstLayerOrder o : {FirstLayerOrder::GatherFirst, FirstLayerOrder::ProjectFirst}) {
+    fp->train();
+    fp->zero_grad();
+    fp->set_first_layer_order(o);
+    torch::Tensor a = skip ? fu.clone().requires_grad_(true) : torch::Tensor();
+    torch::Tensor k = fk.clone().requires_grad_(true);
+    const torch::Tensor y = fp->forward(unknown, known, a, k);
+    (y * torch::linspace(-1, 2, y.numel(), torch::kDouble).view_as(y)).sum().backward();
+    out.push_back(y.detach());
+    grads.push_back(k.grad());
+    if (skip) grads.push_back(a.grad());
+    for (const auto& p : fp->parameters()) grads.push_back(p.grad().clone());
+  }
+  EXPECT_GT(out[0].abs().max().item<double>(), 0);
+  EXPECT_LT(worst(out[0], out[1]), 1e-9);
+  const size_t per = grads.size() / 2;
+  for (size_t i = 0; i < per; ++i) {
+    EXPECT_GT(grads[i].abs().max().item<double>(), 0) << "gradient " << i;
+    EXPECT_LT(worst(grads[i], grads[per + i]), 1e-8) << "gradient " << i;
+  }
+  // Eval, one shot (autograd on) and chunked (off).
+  randomise_batch_norms(*fp, 12);
+  fp->eval();
+  fp->set_first_layer_order(FirstLayerOrder::GatherFirst);
+  const torch::Tensor ref = fp->forward(unknown, known, fu, fk).detach();
+  fp->set_first_layer_order(FirstLayerOrder::ProjectFirst);
+  const torch::Tensor one_shot = fp->forward(unknown, known, fu, fk).detach();
+  torch::Tensor chunked;
+  {
+    torch::NoGradGuard ng;
+    chunked = fp->forward(unknown, known, fu, fk);
+  }
+  EXPECT_LT(worst(ref, one_shot), 1e-9);
+  EXPECT_LT(worst(ref, chunked), 1e-9);
+}
+
+INSTANTIATE_TEST_SUITE_P(SkipFeatures, FeaturePropagationOrder, ::testing::Bool());
 
 }  // namespace
 }  // namespace pprnet::model

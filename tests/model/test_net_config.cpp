@@ -166,15 +166,20 @@ TEST(NetConfig, MacCountAsRunProjectsTheWideLevelsFirst) {
   c.sa = {a, b};
   c.fp = {{12}, {12}};
   c.validate();
+  ASSERT_EQ(a.out_channels(), 16);
   const MacCount nominal = count_macs(c, 100), run = count_macs(c, 100, MacMode::AsRun);
   EXPECT_DOUBLE_EQ(nominal.sa, 20.0 * 4 * (3 * 8 + 8 * 16) + 5.0 * 6 * (19 * 10 + 10 * 12));
   EXPECT_DOUBLE_EQ(run.sa, 20.0 * 4 * (3 * 8 + 8 * 16) +
                                (20.0 * 19 * 10 + 5.0 * 3 * 10 + 5.0 * 6 * 10 * 12));
-  EXPECT_DOUBLE_EQ(run.fp, nominal.fp);
+  // FP: level 1 (12 coarse channels ≥ 12) projects them at its 5 known
+  // points and its 16 skip channels at its 20; level 0 (12 ≥ 12, no skip
+  // features) at its 20 known points instead of 100.
+  EXPECT_DOUBLE_EQ(nominal.fp, 20.0 * 28 * 12 + 100.0 * 12 * 12);
+  EXPECT_DOUBLE_EQ(run.fp, (5.0 * 12 * 12 + 20.0 * 16 * 12) + 20.0 * 12 * 12);
   EXPECT_DOUBLE_EQ(run.heads, nominal.heads);
-  EXPECT_FALSE(sa_projects_first(3, {8, 16}));
-  EXPECT_TRUE(sa_projects_first(19, {10, 12}));
-  EXPECT_TRUE(sa_projects_first(10, {10, 12}));
+  EXPECT_FALSE(projects_before_gather(3, {8, 16}));
+  EXPECT_TRUE(projects_before_gather(19, {10, 12}));
+  EXPECT_TRUE(projects_before_gather(10, {10, 12}));
 }
 
 TEST(NetConfig, FastPresetIsMuchCheaperThanPaper) {

@@ -94,22 +94,36 @@ void SharedMLPImpl::set_bn_momentum(double m) {
 torch::Tensor SharedMLPImpl::forward(const torch::Tensor& x) {
   PPRNET_CHECK(x.dim() >= 3 && x.size(1) == opts_.in_channels,
                "SharedMLP: expected [B, {}, *], got {}", opts_.in_channels, c10::str(x.sizes()));
-  const int64_t B = x.size(0);
+  return run(x, false);
+}
+
+torch::Tensor SharedMLPImpl::forward_after_first_linear(const torch::Tensor& pre) {
+  PPRNET_CHECK(pre.dim() >= 3 && pre.size(1) == opts_.widths.front(),
+               "SharedMLP: expected layer 0's output [B, {}, *], got {}", opts_.widths.front(),
+               c10::str(pre.sizes()));
+  return run(pre, true);
+}
+
+torch::Tensor SharedMLPImpl::run(const torch::Tensor& x, bool after_first_linear) {
+  const int64_t B = x.size(0), C = x.size(1);
   std::vector<int64_t> out_shape = x.sizes().vec();
   out_shape[1] = opts_.widths.back();
-  const torch::Tensor h = x.reshape({B, opts_.in_channels, -1});
+  const torch::Tensor h = x.reshape({B, C, -1});
   const bool fold = !is_training();
   const int64_t L = h.size(2);
+  auto body = [&](torch::Tensor in) {
+    return after_first_linear ? layers(finish_layer(0, std::move(in), fold), fold, 1)
+                              : layers(std::move(in), fold);
+  };
   // Inference without autograd: long inputs (per-point features of 16384
   // points) go through all layers chunk by chunk along L, chunks in
   // parallel, so each chunk's intermediates stay in cache (~2 MB) instead of
   // streaming [B, C, L] through memory once per layer.
-  const int64_t len =
-      cache_chunk_length(4 * widest_of(opts_.in_channels, opts_.widths) * B, 256, L);
-  if (!fold || torch::GradMode::is_enabled() || len >= L) return layers(h, fold).view(out_shape);
+  const int64_t len = cache_chunk_length(4 * widest_of(C, opts_.widths) * B, 256, L);
+  if (!fold || torch::GradMode::is_enabled() || len >= L) return body(h).view(out_shape);
   torch::Tensor out = torch::empty({B, opts_.widths.back(), L}, h.options());
   for_each_chunk(L, len, [&](int64_t l0, int64_t n) {
-    out.narrow(2, l0, n).copy_(layers(h.narrow(2, l0, n), true));
+    out.narrow(2, l0, n).copy_(body(h.narrow(2, l0, n)));
   });
   return out.view(out_shape);
 }
@@ -144,17 +158,6 @@ torch::Tensor SharedMLPImpl::layers(torch::Tensor h, bool fold, size_t from) {
   return h;
 }
 
-torch::Tensor SharedMLPImpl::forward_after_first_linear(const torch::Tensor& pre) {
-  PPRNET_CHECK(pre.dim() >= 3 && pre.size(1) == opts_.widths.front(),
-               "SharedMLP: expected layer 0's output [B, {}, *], got {}", opts_.widths.front(),
-               c10::str(pre.sizes()));
-  const bool fold = !is_training();
-  std::vector<int64_t> out_shape = pre.sizes().vec();
-  out_shape[1] = opts_.widths.back();
-  torch::Tensor h = finish_layer(0, pre.reshape({pre.size(0), pre.size(1), -1}), fold);
-  return layers(h, fold, 1).view(out_shape);
-}
-
 // ---------------------------------------------------------------------------
 SetAbstractionImpl::SetAbstractionImpl(const SALevel& level, int64_t in_channels,
                                        double bn_momentum, double bn_eps)
@@ -175,11 +178,11 @@ void SetAbstractionImpl::set_bn_momentum(double m) {
 
 bool SetAbstractionImpl::projects_first(size_t k) const {
   switch (order_) {
-    case FirstLayerOrder::GroupThenProject: return false;
-    case FirstLayerOrder::ProjectThenGroup: return true;
+    case FirstLayerOrder::GatherFirst: return false;
+    case FirstLayerOrder::ProjectFirst: return true;
     case FirstLayerOrder::Auto: break;
   }
-  return sa_projects_first(in_channels_ + 3, level_.mlps[k]);
+  return projects_before_gather(in_channels_ + 3, level_.mlps[k]);
 }
 
 SetAbstractionImpl::Output SetAbstractionImpl::forward(const torch::Tensor& xyz,
@@ -282,7 +285,17 @@ FeaturePropagationImpl::FeaturePropagationImpl(int64_t in_channels,
   o.widths = widths;
   o.bn_momentum = bn_momentum;
   o.bn_eps = bn_eps;
+  widths_ = widths;
   mlp_ = register_module("mlp", SharedMLP(o));
+}
+
+bool FeaturePropagationImpl::projects_first(int64_t known_channels) const {
+  switch (order_) {
+    case FirstLayerOrder::GatherFirst: return false;
+    case FirstLayerOrder::ProjectFirst: return true;
+    case FirstLayerOrder::Auto: break;
+  }
+  return projects_before_gather(known_channels, widths_);
 }
 
 torch::Tensor FeaturePropagationImpl::forward(const torch::Tensor& unknown,
@@ -299,6 +312,18 @@ torch::Tensor FeaturePropagationImpl::forward(const torch::Tensor& unknown,
     weight = 1.0 / (torch::sqrt(dist2) + 1e-8);
     weight = weight / weight.sum(2, /*keepdim=*/true);
     idx = nn_idx;
+  }
+  const int64_t c2 = known_features.size(1);
+  if (projects_first(c2)) {
+    auto [W, b] = mlp_->linear_map(0);  // [C', C2 + C1]: interpolated channels first
+    const torch::Tensor projected = conv1x1(known_features, W.narrow(1, 0, c2), torch::Tensor());
+    torch::Tensor pre = P.three_interpolate(projected, idx, weight);  // [B, C', n]
+    if (unknown_features.defined()) {
+      pre.add_(conv1x1(unknown_features, W.narrow(1, c2, W.size(1) - c2), b));
+    } else if (b.defined()) {
+      pre.add_(b.view({1, -1, 1}));
+    }
+    return mlp_->forward_after_first_linear(pre);
   }
   torch::Tensor h = P.three_interpolate(known_features.contiguous(), idx, weight);  // [B, C2, n]
   if (unknown_features.defined()) h = torch::cat({h, unknown_features}, 1);

@@ -55,6 +55,9 @@ class SharedMLPImpl : public torch::nn::Module {
   torch::Tensor forward_after_first_linear(const torch::Tensor& pre);
 
  private:
+  /// forward's body: x = the MLP's input, or with `after_first_linear`
+  /// layer 0's linear output.
+  torch::Tensor run(const torch::Tensor& x, bool after_first_linear);
   /// Layers from..end on h [B, C, L] (fold: eval-mode BN folded in); layer
   /// `from` starts from its input.
   torch::Tensor layers(torch::Tensor h, bool fold, size_t from = 0);
@@ -85,8 +88,9 @@ TORCH_MODULE(SharedMLP);
 /// statistics and gradients. `Auto` (the default) projects first where the
 /// grouped input is at least as wide as the first layer (C + 3 ≥ C': every
 /// level but the first, whose 3 coordinates would become 32+ channels to
-/// gather); docs/performance.md, "Project, then group".
-enum class FirstLayerOrder { Auto, GroupThenProject, ProjectThenGroup };
+/// gather); docs/performance.md, "Project, then gather". Feature
+/// propagation does the same with its interpolation (below).
+enum class FirstLayerOrder { Auto, GatherFirst, ProjectFirst };
 
 class SetAbstractionImpl : public torch::nn::Module {
  public:
@@ -119,6 +123,13 @@ TORCH_MODULE(SetAbstraction);
 /// the `unknown` ones (3 nearest known points, inverse-distance weights
 /// 1/(d + 1e-8), normalised), concatenated with the unknown points' own
 /// (skip) features, then a shared MLP.
+///
+/// The interpolation is linear too: the first layer's part on the
+/// interpolated channels, W_a·Σ w_i f_i = Σ w_i (W_a f_i), runs on the known
+/// points (4× fewer in the presets) before the interpolation, its skip part
+/// W_b·f on the unknown points, and their sum replaces the concatenation.
+/// `Auto` does so where the interpolated features are at least as wide as
+/// the first layer (every level of both presets).
 class FeaturePropagationImpl : public torch::nn::Module {
  public:
   FeaturePropagationImpl(int64_t in_channels, const std::vector<int64_t>& widths,
@@ -130,9 +141,15 @@ class FeaturePropagationImpl : public torch::nn::Module {
                         const torch::Tensor& unknown_features, const torch::Tensor& known_features);
   void set_backend(ops::Backend b) { backend_ = b; }
   void set_bn_momentum(double m) { mlp_->set_bn_momentum(m); }
+  void set_first_layer_order(FirstLayerOrder o) { order_ = o; }
+  /// Whether the first layer runs before the interpolation for known
+  /// features of `known_channels` channels (as forward does).
+  bool projects_first(int64_t known_channels) const;
 
  private:
   ops::Backend backend_ = ops::Backend::Custom;
+  FirstLayerOrder order_ = FirstLayerOrder::Auto;
+  std::vector<int64_t> widths_;
   SharedMLP mlp_{nullptr};
 };
 TORCH_MODULE(FeaturePropagation);

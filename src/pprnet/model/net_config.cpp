@@ -236,7 +236,7 @@ double mlp_macs(int64_t cin, const std::vector<int64_t>& widths, double elements
 }
 }  // namespace
 
-bool sa_projects_first(int64_t grouped_channels, const std::vector<int64_t>& mlp) {
+bool projects_before_gather(int64_t grouped_channels, const std::vector<int64_t>& mlp) {
   return !mlp.empty() && grouped_channels >= mlp.front();
 }
 
@@ -248,7 +248,7 @@ MacCount count_macs(const NetConfig& c, int64_t npoints, MacMode mode) {
     const int64_t cin = channels.back() + 3;
     for (size_t k = 0; k < s.mlps.size(); ++k) {
       const double slots = double(s.npoint) * double(s.nsample[k]);
-      if (mode == MacMode::AsRun && sa_projects_first(cin, s.mlps[k])) {
+      if (mode == MacMode::AsRun && projects_before_gather(cin, s.mlps[k])) {
         const double w0 = double(s.mlps[k].front());
         r.sa += double(cin) * w0 * double(counts.back()) + 3.0 * w0 * double(s.npoint) +
                 mlp_macs(s.mlps[k].front(), {s.mlps[k].begin() + 1, s.mlps[k].end()}, slots);
@@ -263,7 +263,14 @@ MacCount count_macs(const NetConfig& c, int64_t npoints, MacMode mode) {
   int64_t coarse = channels.back();
   for (int l = int(c.sa.size()) - 1; l >= 0; --l) {
     const int64_t cin = coarse + channels[l];
-    r.fp += mlp_macs(cin, c.fp[l], double(counts[l]));
+    if (mode == MacMode::AsRun && projects_before_gather(coarse, c.fp[l])) {
+      const double w0 = double(c.fp[l].front());
+      r.fp += double(coarse) * w0 * double(counts[l + 1]) +
+              double(channels[l]) * w0 * double(counts[l]) +
+              mlp_macs(c.fp[l].front(), {c.fp[l].begin() + 1, c.fp[l].end()}, double(counts[l]));
+    } else {
+      r.fp += mlp_macs(cin, c.fp[l], double(counts[l]));
+    }
     coarse = c.fp[l].back();
   }
   const double n = double(npoints);

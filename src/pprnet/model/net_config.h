@@ -101,12 +101,13 @@ NetConfig net_config_from_json(const nlohmann::json& j, const std::string& where
 /// detached offset (3), rotation parameters and visibility (1).
 int64_t confidence_extra_inputs(const NetConfig& c);
 
-/// Whether a set abstraction scale whose grouped input has
-/// `grouped_channels` (3 + feature channels) runs its MLP's first layer
-/// before the grouping (layers.h, FirstLayerOrder::Auto): where the grouped
-/// input is at least as wide as that layer, so gathering its outputs moves
-/// no more data than gathering its inputs.
-bool sa_projects_first(int64_t grouped_channels, const std::vector<int64_t>& mlp);
+/// Whether an MLP whose input is gathered from other points — a set
+/// abstraction's grouped neighbourhood (3 + feature channels), a feature
+/// propagation's interpolated features — runs its first layer before the
+/// gathering (layers.h, FirstLayerOrder::Auto): where the gathered input has
+/// at least as many channels as that layer's output, so gathering the
+/// outputs moves no more data than gathering the inputs.
+bool projects_before_gather(int64_t gathered_channels, const std::vector<int64_t>& mlp);
 
 /// Multiply-accumulate counts of the network's 1x1 convolutions (all layers
 /// of SA, FP and heads) for one cloud of `npoints` points, batch 1. BN, ReLU,
@@ -117,8 +118,10 @@ struct MacCount {
 };
 /// Nominal: every SA layer once per neighbour slot (centres × nsample), the
 /// network as the paper defines it (the figure the throughput goals use).
-/// AsRun: what pprnet executes — project-first scales (sa_projects_first)
-/// run their first layer once per input point plus 3 channels per centre.
+/// AsRun: what pprnet executes — project-first SA scales
+/// (projects_before_gather) run their first layer once per input point plus
+/// 3 channels per centre; project-first FP levels run the interpolated
+/// features' part of their first layer once per known (coarse) point.
 enum class MacMode { Nominal, AsRun };
 MacCount count_macs(const NetConfig& c, int64_t npoints, MacMode mode = MacMode::Nominal);
 

@@ -64,6 +64,7 @@ void PPRNetImpl::set_backend(ops::Backend b) {
 
 void PPRNetImpl::set_first_layer_order(FirstLayerOrder o) {
   for (auto& s : sa_) s->set_first_layer_order(o);
+  for (auto& f : fp_) f->set_first_layer_order(o);
 }
 
 void PPRNetImpl::set_bn_momentum(double m) {
