@@ -147,6 +147,11 @@ at::Tensor furthest_point_sample_cpu(const at::Tensor& xyz_in, int64_t npoint) {
 // index order and stop at `nsample` (the reference algorithm).
 constexpr int64_t kBallGridMinPoints = 512;
 constexpr int64_t kBallGridMinCentres = 16;
+// Grid cell edge over the radius. Larger cells mean fewer cell cursors per
+// query and more candidates per index window; on a 2.5D scene surface
+// (`pprnet bench net`, SA1's r = 30 mm over 16384 points, one thread) the
+// query took 12.5 ms at 0.5, 8.5 at 1.0, 7.9 at 1.5 and 2.0, 8.5 at 3.0.
+constexpr double kBallCellPerRadius = 1.5;
 
 // Squared radius in the op's precision, as the reference kernel computes it.
 template <typename T>
@@ -173,8 +178,8 @@ void ball_query_brute(const T* c, const T* xyz, int64_t N, T r2, int64_t nsample
 }
 
 // Grid search that still returns the first `nsample` hits in index order.
-// The cells overlapping the ball's bounding cube (cell edge >= radius / 2:
-// at most 5 x 5 x 5; those whose box lies entirely outside the ball are
+// The cells overlapping the ball's bounding cube (cell edge >= 1.5 radius:
+// at most 3 x 3 x 3; those whose box lies entirely outside the ball are
 // skipped) are walked with one cursor each — each cell lists its points in
 // index order — in growing index windows starting at the smallest pending
 // index; the hits of a window are sorted, and the walk stops once `nsample`
@@ -183,7 +188,7 @@ template <typename T>
 void ball_query_grid(const T* c, const SpatialGrid<T>& g, double radius, T r2, int64_t nsample,
                      std::vector<int64_t>& hits, int64_t* out) {
   int64_t cnt = 0;
-  constexpr int kMaxCells = 128;  // cell edge >= radius / 2: at most 5 x 5 x 5 cells
+  constexpr int kMaxCells = 64;  // cell edge >= 1.5 radius: at most 3 x 3 x 3 cells
   int64_t cur[kMaxCells], end[kMaxCells];
   int ncur = 0;
   int64_t lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
@@ -288,8 +293,8 @@ at::Tensor ball_query_cpu(const at::Tensor& new_xyz_in, const at::Tensor& xyz_in
       const scalar_t* qb = q + b * M * 3;
       int64_t* ob = o + b * M * nsample;
       if (use_grid) {
-        // Cell edge >= radius / 2, at most ~4 cells per point.
-        grid.build(pb, N, 0.5 * static_cast<double>(static_cast<scalar_t>(radius)), 4 * N + 64);
+        // Cell edge >= kBallCellPerRadius · radius, at most ~4 cells per point.
+        grid.build(pb, N, kBallCellPerRadius * static_cast<double>(static_cast<scalar_t>(radius)), 4 * N + 64);
       }
       const SpatialGrid<scalar_t>& g = grid;
       at::parallel_for(0, M, 16, [&](int64_t m0, int64_t m1) {
