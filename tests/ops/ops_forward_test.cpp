@@ -8,6 +8,7 @@
 #include <ATen/core/dispatch/Dispatcher.h>
 
 #include <cmath>
+#include <limits>
 #include <cstdlib>
 #include <thread>
 
@@ -104,6 +105,36 @@ TEST_P(OpsForward, FurthestPointSamplePicksFarthestPointsInFloat) {
   expect_valid_fps(xyz, idx, 1e-6);
   // Non-contiguous input gives the same result.
   expect_same_indices(furthest_point_sample(non_contiguous(xyz), 256), idx, "non-contiguous");
+}
+
+// The CPU kernel skips blocks of spatially sorted points that cannot change
+// and breaks ties to the lowest index across blocks: on integer grids (every
+// distance exact, ties at every step), duplicated points, a surface of many
+// blocks, it must pick what the plain scan of the reference picks, in float
+// and double.
+TEST_P(OpsForward, FurthestPointSampleMatchesReferenceOnTiesAndManyBlocks) {
+  for (torch::ScalarType t : {torch::kFloat, torch::kDouble}) {
+    const std::string type = t == torch::kFloat ? "float" : "double";
+    // 12 x 12 x 12 integer grid, shuffled, every point twice.
+    torch::Tensor g = torch::stack(torch::meshgrid({torch::arange(12), torch::arange(12),
+                                                    torch::arange(12)}),
+                                   -1)
+                          .reshape({1, -1, 3})
+                          .to(t);
+    g = g.index_select(1, torch::randperm(g.size(1)));
+    const torch::Tensor grid = torch::cat({g, g.flip(1)}, 1).contiguous().to(dev());
+    expect_same_indices(furthest_point_sample(grid, 1500),
+                        reference::furthest_point_sample(grid, 1500), "fps grid " + type);
+    const torch::Tensor surface = surface_cloud(2, 6000, t).to(dev());
+    expect_same_indices(furthest_point_sample(surface, 1200),
+                        reference::furthest_point_sample(surface, 1200), "fps surface " + type);
+    // NaN coordinates (the predictor rejects them before the network; the
+    // op's picks are then unspecified): valid indices, no crash.
+    torch::Tensor with_nan = surface_cloud(1, 3000, t);
+    with_nan[0][17][1] = std::numeric_limits<double>::quiet_NaN();
+    const torch::Tensor picks = furthest_point_sample(with_nan.to(dev()), 300).cpu();
+    EXPECT_TRUE((picks.ge(0) & picks.lt(3000)).all().item<bool>()) << type;
+  }
 }
 
 TEST_P(OpsForward, FurthestPointSampleEmpty) {
