@@ -52,6 +52,45 @@ torch::Tensor conv1x1(const torch::Tensor& h, const torch::Tensor& W, const torc
   return torch::conv1d(h, W.unsqueeze(2), bias);
 }
 
+/// Inference (no autograd) of one layer: out = W · h (+ bias) (then ReLU)
+/// as one GEMM per batch element into a fresh output, then one pass adding
+/// the bias and clamping. torch::conv1d on one thread takes LibTorch's
+/// slow_conv2d path for a 1x1 kernel, which first copies the bias into the
+/// whole output and then runs the GEMM on top of it, and the ReLU is a third
+/// pass. Paper preset forward, two threads (oneDNN's conv there): 168 ms
+/// with this, 170 ms with conv1d; one thread: level (`pprnet bench net`).
+torch::Tensor linear_inference(const torch::Tensor& h, const torch::Tensor& W,
+                               const torch::Tensor& bias, bool relu) {
+  const int64_t B = h.size(0), L = h.size(2), cout = W.size(0);
+  torch::Tensor out = torch::empty({B, cout, L}, h.options());
+  const torch::Tensor Wc = W.contiguous();
+  for (int64_t b = 0; b < B; ++b) {
+    torch::Tensor ob = out[b];
+    torch::mm_out(ob, Wc, h[b]);
+  }
+  if (!bias.defined() && !relu) return out;
+  AT_DISPATCH_FLOATING_TYPES(out.scalar_type(), "linear_inference", [&] {
+    scalar_t* o = out.data_ptr<scalar_t>();
+    const torch::Tensor bc = bias.defined() ? bias.contiguous() : torch::Tensor();
+    const scalar_t* bp = bias.defined() ? bc.data_ptr<scalar_t>() : nullptr;
+    at::parallel_for(0, B * cout, 16, [&](int64_t r0, int64_t r1) {
+      for (int64_t r = r0; r < r1; ++r) {
+        scalar_t* row = o + r * L;
+        const scalar_t add = bp ? bp[r % cout] : scalar_t(0);
+        if (relu) {
+          for (int64_t l = 0; l < L; ++l) {
+            const scalar_t v = row[l] + add;
+            row[l] = v > scalar_t(0) ? v : scalar_t(0);
+          }
+        } else {
+          for (int64_t l = 0; l < L; ++l) row[l] += add;
+        }
+      }
+    });
+  });
+  return out;
+}
+
 }  // namespace
 
 const PointOps& point_ops(ops::Backend b) {
@@ -151,9 +190,11 @@ torch::Tensor SharedMLPImpl::finish_layer(size_t i, torch::Tensor h, bool fold) 
 }
 
 torch::Tensor SharedMLPImpl::layers(torch::Tensor h, bool fold, size_t from) {
+  const bool inference = fold && !torch::GradMode::is_enabled();
   for (size_t i = from; i < convs_.size(); ++i) {
     auto [W, b] = linear_map(i, fold);
-    h = finish_layer(i, conv1x1(h, W, b), fold);
+    h = inference ? linear_inference(h, W, b, i < bns_.size())
+                  : finish_layer(i, conv1x1(h, W, b), fold);
   }
   return h;
 }
