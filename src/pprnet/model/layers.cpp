@@ -59,8 +59,13 @@ torch::Tensor conv1x1(const torch::Tensor& h, const torch::Tensor& W, const torc
 /// whole output and then runs the GEMM on top of it, and the ReLU is a third
 /// pass. Paper preset forward, two threads (oneDNN's conv there): 168 ms
 /// with this, 170 ms with conv1d; one thread: level (`pprnet bench net`).
+/// On CUDA: conv1d and an in-place ReLU (the loop below is host code).
 torch::Tensor linear_inference(const torch::Tensor& h, const torch::Tensor& W,
                                const torch::Tensor& bias, bool relu) {
+  if (!h.device().is_cpu()) {  // CUDA: cuDNN's convolution, then the ReLU
+    torch::Tensor out = conv1x1(h, W, bias);
+    return relu ? out.relu_() : out;
+  }
   const int64_t B = h.size(0), L = h.size(2), cout = W.size(0);
   torch::Tensor out = torch::empty({B, cout, L}, h.options());
   const torch::Tensor Wc = W.contiguous();
