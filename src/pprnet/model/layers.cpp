@@ -253,17 +253,21 @@ SetAbstractionImpl::Output SetAbstractionImpl::forward(const torch::Tensor& xyz,
   }
   Output out;
   out.xyz = new_xyz_t.transpose(1, 2).contiguous();  // [B, M, 3]
-  // Grouped source: relative xyz first, then the features (as the reference).
-  const torch::Tensor source = in_channels_ > 0 ? torch::cat({xyz_t, features}, 1) : xyz_t;
+  // Grouped source (group-first scales): relative xyz first, then the
+  // features (as the reference). Project-first scales: the points' and the
+  // centres' coordinates relative to the centres' mean (a constant shift:
+  // W·(x − c) is unchanged).
+  torch::Tensor source, shifted_source, shifted_centres;
   const torch::Tensor centre = new_xyz_t.unsqueeze(-1);  // [B, 3, M, 1]
-  // Project-first scales: the points' and the centres' coordinates relative
-  // to the centres' mean (a constant shift: W·(x − c) is unchanged).
-  torch::Tensor shifted_source, shifted_centres;
-  for (size_t k = 0; k < mlps_.size() && !shifted_source.defined(); ++k) {
-    if (!projects_first(k)) continue;
-    const torch::Tensor origin = new_xyz_t.mean(2, /*keepdim=*/true);  // [B, 3, 1]
-    shifted_centres = new_xyz_t - origin;                               // [B, 3, M]
-    shifted_source = in_channels_ > 0 ? torch::cat({xyz_t - origin, features}, 1) : xyz_t - origin;
+  for (size_t k = 0; k < mlps_.size(); ++k) {
+    if (!projects_first(k) && !source.defined()) {
+      source = in_channels_ > 0 ? torch::cat({xyz_t, features}, 1) : xyz_t;
+    } else if (projects_first(k) && !shifted_source.defined()) {
+      const torch::Tensor origin = new_xyz_t.mean(2, /*keepdim=*/true);  // [B, 3, 1]
+      shifted_centres = new_xyz_t - origin;                               // [B, 3, M]
+      shifted_source =
+          in_channels_ > 0 ? torch::cat({xyz_t - origin, features}, 1) : xyz_t - origin;
+    }
   }
   std::vector<torch::Tensor> pooled;
   pooled.reserve(mlps_.size());
@@ -311,7 +315,7 @@ SetAbstractionImpl::Output SetAbstractionImpl::forward(const torch::Tensor& xyz,
       pooled.push_back(std::get<0>(run(nbr, 0, M).max(-1)));  // [B, C', M]
       continue;
     }
-    torch::Tensor result = torch::empty({B, mlp->out_channels(), M}, source.options());
+    torch::Tensor result = torch::empty({B, mlp->out_channels(), M}, xyz_t.options());
     for_each_chunk(M, len, [&](int64_t m0, int64_t n) {
       // values only: no indices to track
       result.narrow(2, m0, n).copy_(run(nbr.narrow(1, m0, n).contiguous(), m0, n).amax(-1));
