@@ -96,6 +96,17 @@ torch::Tensor linear_inference(const torch::Tensor& h, const torch::Tensor& W,
   return out;
 }
 
+/// The first layer's place for an MLP whose gathered input has `channels`.
+bool first_layer_before_gather(FirstLayerOrder o, int64_t channels,
+                               const std::vector<int64_t>& widths) {
+  switch (o) {
+    case FirstLayerOrder::GatherFirst: return false;
+    case FirstLayerOrder::ProjectFirst: return true;
+    case FirstLayerOrder::Auto: break;
+  }
+  return projects_before_gather(channels, widths);
+}
+
 }  // namespace
 
 const PointOps& point_ops(ops::Backend b) {
@@ -135,29 +146,33 @@ void SharedMLPImpl::set_bn_momentum(double m) {
   for (auto& bn : bns_) bn->options.momentum(m);
 }
 
-torch::Tensor SharedMLPImpl::forward(const torch::Tensor& x) {
+torch::Tensor SharedMLPImpl::forward(const torch::Tensor& x, const LinearMaps& maps) {
   PPRNET_CHECK(x.dim() >= 3 && x.size(1) == opts_.in_channels,
                "SharedMLP: expected [B, {}, *], got {}", opts_.in_channels, c10::str(x.sizes()));
-  return run(x, false);
+  return run(x, false, maps);
 }
 
-torch::Tensor SharedMLPImpl::forward_after_first_linear(const torch::Tensor& pre) {
+torch::Tensor SharedMLPImpl::forward_after_first_linear(const torch::Tensor& pre,
+                                                        const LinearMaps& maps) {
   PPRNET_CHECK(pre.dim() >= 3 && pre.size(1) == opts_.widths.front(),
                "SharedMLP: expected layer 0's output [B, {}, *], got {}", opts_.widths.front(),
                c10::str(pre.sizes()));
-  return run(pre, true);
+  return run(pre, true, maps);
 }
 
-torch::Tensor SharedMLPImpl::run(const torch::Tensor& x, bool after_first_linear) {
+torch::Tensor SharedMLPImpl::run(const torch::Tensor& x, bool after_first_linear,
+                                 const LinearMaps& given) {
   const int64_t B = x.size(0), C = x.size(1);
   std::vector<int64_t> out_shape = x.sizes().vec();
   out_shape[1] = opts_.widths.back();
   const torch::Tensor h = x.reshape({B, C, -1});
   const bool fold = !is_training();
   const int64_t L = h.size(2);
+  const LinearMaps computed = given.empty() ? linear_maps() : LinearMaps{};
+  const LinearMaps& maps = given.empty() ? computed : given;
   auto body = [&](torch::Tensor in) {
-    return after_first_linear ? layers(finish_layer(0, std::move(in), fold), fold, 1)
-                              : layers(std::move(in), fold);
+    return after_first_linear ? layers(finish_layer(0, std::move(in), fold), maps, fold, 1)
+                              : layers(std::move(in), maps, fold);
   };
   // Inference without autograd: long inputs (per-point features of 16384
   // points) go through all layers chunk by chunk along L, chunks in
@@ -184,8 +199,10 @@ std::pair<torch::Tensor, torch::Tensor> SharedMLPImpl::linear_map(size_t i, bool
   return {W * s.unsqueeze(1), bn->bias - s * bn->running_mean};
 }
 
-std::pair<torch::Tensor, torch::Tensor> SharedMLPImpl::linear_map(size_t i) const {
-  return linear_map(i, !is_training());
+LinearMaps SharedMLPImpl::linear_maps() const {
+  LinearMaps maps;
+  for (size_t i = 0; i < convs_.size(); ++i) maps.push_back(linear_map(i, !is_training()));
+  return maps;
 }
 
 torch::Tensor SharedMLPImpl::finish_layer(size_t i, torch::Tensor h, bool fold) {
@@ -194,10 +211,11 @@ torch::Tensor SharedMLPImpl::finish_layer(size_t i, torch::Tensor h, bool fold) 
   return h.relu_();
 }
 
-torch::Tensor SharedMLPImpl::layers(torch::Tensor h, bool fold, size_t from) {
+torch::Tensor SharedMLPImpl::layers(torch::Tensor h, const LinearMaps& maps, bool fold,
+                                    size_t from) {
   const bool inference = fold && !torch::GradMode::is_enabled();
   for (size_t i = from; i < convs_.size(); ++i) {
-    auto [W, b] = linear_map(i, fold);
+    const auto& [W, b] = maps[i];
     h = inference ? linear_inference(h, W, b, i < bns_.size())
                   : finish_layer(i, conv1x1(h, W, b), fold);
   }
@@ -223,12 +241,7 @@ void SetAbstractionImpl::set_bn_momentum(double m) {
 }
 
 bool SetAbstractionImpl::projects_first(size_t k) const {
-  switch (order_) {
-    case FirstLayerOrder::GatherFirst: return false;
-    case FirstLayerOrder::ProjectFirst: return true;
-    case FirstLayerOrder::Auto: break;
-  }
-  return projects_before_gather(in_channels_ + 3, level_.mlps[k]);
+  return first_layer_before_gather(order_, in_channels_ + 3, level_.mlps[k]);
 }
 
 SetAbstractionImpl::Output SetAbstractionImpl::forward(const torch::Tensor& xyz,
@@ -291,22 +304,23 @@ SetAbstractionImpl::Output SetAbstractionImpl::forward(const torch::Tensor& xyz,
     // centres [m0, m0 + n) goes through the MLP from it.
     torch::Tensor grouped_source, centre_term;
     std::function<torch::Tensor(const torch::Tensor&, int64_t, int64_t)> run;
+    const LinearMaps maps = mlp->linear_maps();  // once for all chunks
     if (projects_first(k)) {
-      auto [W, b] = mlp->linear_map(0);                          // [C', 3 + C]
+      const auto& [W, b] = maps[0];                              // [C', 3 + C]
       grouped_source = conv1x1(shifted_source, W, b);            // [B, C', N]
       centre_term = conv1x1(shifted_centres, W.narrow(1, 0, 3), torch::Tensor())
                         .unsqueeze(-1);                           // [B, C', M, 1]
       run = [&](const torch::Tensor& idx, int64_t m0, int64_t n) {
         torch::Tensor pre = P.group_points(grouped_source, idx);  // [B, C', n, K]
         pre.sub_(centre_term.narrow(2, m0, n));
-        return mlp->forward_after_first_linear(pre);
+        return mlp->forward_after_first_linear(pre, maps);
       };
     } else {
       grouped_source = source;
       run = [&](const torch::Tensor& idx, int64_t m0, int64_t n) {
         torch::Tensor grouped = P.group_points(source, idx);  // [B, 3 + C, n, K]
         grouped.narrow(1, 0, 3).sub_(centre.narrow(2, m0, n));
-        return mlp->forward(grouped);
+        return mlp->forward(grouped, maps);
       };
     }
     const int64_t len = cache_chunk_length(
@@ -335,17 +349,11 @@ FeaturePropagationImpl::FeaturePropagationImpl(int64_t in_channels,
   o.widths = widths;
   o.bn_momentum = bn_momentum;
   o.bn_eps = bn_eps;
-  widths_ = widths;
   mlp_ = register_module("mlp", SharedMLP(o));
 }
 
 bool FeaturePropagationImpl::projects_first(int64_t known_channels) const {
-  switch (order_) {
-    case FirstLayerOrder::GatherFirst: return false;
-    case FirstLayerOrder::ProjectFirst: return true;
-    case FirstLayerOrder::Auto: break;
-  }
-  return projects_before_gather(known_channels, widths_);
+  return first_layer_before_gather(order_, known_channels, mlp_->widths());
 }
 
 torch::Tensor FeaturePropagationImpl::forward(const torch::Tensor& unknown,
@@ -365,7 +373,8 @@ torch::Tensor FeaturePropagationImpl::forward(const torch::Tensor& unknown,
   }
   const int64_t c2 = known_features.size(1);
   if (projects_first(c2)) {
-    auto [W, b] = mlp_->linear_map(0);  // [C', C2 + C1]: interpolated channels first
+    const LinearMaps maps = mlp_->linear_maps();
+    const auto& [W, b] = maps[0];  // [C', C2 + C1]: interpolated channels first
     const torch::Tensor projected = conv1x1(known_features, W.narrow(1, 0, c2), torch::Tensor());
     torch::Tensor pre = P.three_interpolate(projected, idx, weight);  // [B, C', n]
     if (unknown_features.defined()) {
@@ -373,7 +382,7 @@ torch::Tensor FeaturePropagationImpl::forward(const torch::Tensor& unknown,
     } else if (b.defined()) {
       pre.add_(b.view({1, -1, 1}));
     }
-    return mlp_->forward_after_first_linear(pre);
+    return mlp_->forward_after_first_linear(pre, maps);
   }
   torch::Tensor h = P.three_interpolate(known_features.contiguous(), idx, weight);  // [B, C2, n]
   if (unknown_features.defined()) h = torch::cat({h, unknown_features}, 1);

@@ -37,30 +37,36 @@ struct SharedMLPOptions {
   double bn_eps = 1e-5;
 };
 
+/// Every layer's linear map (W [Cout, Cin], bias or undefined).
+using LinearMaps = std::vector<std::pair<torch::Tensor, torch::Tensor>>;
+
 class SharedMLPImpl : public torch::nn::Module {
  public:
   explicit SharedMLPImpl(const SharedMLPOptions& o);
-  /// x: [B, in_channels, *] → [B, widths.back(), *].
-  torch::Tensor forward(const torch::Tensor& x);
+  /// x: [B, in_channels, *] → [B, widths.back(), *]. `maps`: linear_maps(),
+  /// computed here when empty (a caller running many chunks computes them
+  /// once: in eval mode each one folds a BN).
+  torch::Tensor forward(const torch::Tensor& x, const LinearMaps& maps = {});
   int64_t out_channels() const { return opts_.widths.back(); }
+  const std::vector<int64_t>& widths() const { return opts_.widths; }
   void set_bn_momentum(double m);
 
-  /// Layer i's linear map (W [Cout, Cin], bias or undefined) as forward
-  /// applies it: in eval mode with the BN folded in.
-  std::pair<torch::Tensor, torch::Tensor> linear_map(size_t i) const;
+  /// Every layer's linear map as forward applies it: in eval mode with the
+  /// BN folded in.
+  LinearMaps linear_maps() const;
   /// The rest of forward given layer 0's linear output `pre` [B, widths[0],
-  /// *] (= conv0(x), with linear_map(0)): layer 0's BN (training) and ReLU,
-  /// then layers 1…; [B, widths.back(), *]. forward(x) equals
+  /// *] (= conv0(x), with linear_maps()[0]): layer 0's BN (training) and
+  /// ReLU, then layers 1…; [B, widths.back(), *]. forward(x) equals
   /// forward_after_first_linear(conv0(x)).
-  torch::Tensor forward_after_first_linear(const torch::Tensor& pre);
+  torch::Tensor forward_after_first_linear(const torch::Tensor& pre, const LinearMaps& maps = {});
 
  private:
   /// forward's body: x = the MLP's input, or with `after_first_linear`
   /// layer 0's linear output.
-  torch::Tensor run(const torch::Tensor& x, bool after_first_linear);
-  /// Layers from..end on h [B, C, L] (fold: eval-mode BN folded in); layer
-  /// `from` starts from its input.
-  torch::Tensor layers(torch::Tensor h, bool fold, size_t from = 0);
+  torch::Tensor run(const torch::Tensor& x, bool after_first_linear, const LinearMaps& maps);
+  /// Layers from..end on h [B, C, L] (fold: eval-mode BN folded in into
+  /// `maps`); layer `from` starts from its input.
+  torch::Tensor layers(torch::Tensor h, const LinearMaps& maps, bool fold, size_t from = 0);
   std::pair<torch::Tensor, torch::Tensor> linear_map(size_t i, bool fold) const;
   /// Layer i's BN (unless folded) and ReLU on its linear output (none for a
   /// last linear layer).
@@ -149,7 +155,6 @@ class FeaturePropagationImpl : public torch::nn::Module {
  private:
   ops::Backend backend_ = ops::Backend::Custom;
   FirstLayerOrder order_ = FirstLayerOrder::Auto;
-  std::vector<int64_t> widths_;
   SharedMLP mlp_{nullptr};
 };
 TORCH_MODULE(FeaturePropagation);
