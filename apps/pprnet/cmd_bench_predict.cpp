@@ -3,6 +3,7 @@
 #include "command.h"
 #include "crop_cli.h"
 #include "pprnet/infer/predict_bench.h"
+#include "pprnet/infer/settings_json.h"
 
 #include <nlohmann/json.hpp>
 
@@ -48,6 +49,11 @@ void setup(CLI::App& root) {
   pprnet::cli::add_crop_options(cmd, c->crop, "empty-bin (the dataset's empty/ captures)");
   cmd->callback([c] {
     c->opts.crop = pprnet::cli::crop_spec(c->crop, pprnet::cloud::CropKind::EmptyBin);
+    // A trained model runs with its own settings (MODEL_DIR/inference.json)
+    // as predict and serve do: the figures are the ones a user gets.
+    if (!c->opts.model_path.empty())
+      if (const auto s = pprnet::infer::load_model_settings(c->opts.model_path))
+        c->opts.predict = pprnet::infer::apply_model_settings(*s, c->opts.predict, {"icp"});
     const auto r = pprnet::infer::run_predict_benchmark(c->opts);
     if (c->json)
       std::printf("%s\n", pprnet::infer::to_json(r).dump(2).c_str());

@@ -30,6 +30,7 @@
 #include "pprnet/core/stopwatch.h"
 #include "pprnet/io/json_io.h"
 #include "pprnet/draw/curve_plot.h"
+#include "pprnet/infer/settings_json.h"
 #include "pprnet/model/net_config.h"
 
 #include <fmt/format.h>
@@ -75,6 +76,33 @@ struct Args {
 };
 
 using Clock = std::chrono::steady_clock;
+
+/// The inference settings of a tune point (or of the chosen one), as
+/// inference.json holds them: only the keys infer/settings_json.h knows, in
+/// its order (a grid point's val_ap and the like stay out).
+json settings_of(const json& point) {
+  json s = json::object();
+  for (const std::string& k : pprnet::infer::settings_keys())
+    if (point.contains(k)) s[k] = point[k];
+  if (point.contains("min_members") && !s.contains("score")) s["score"] = "visibility";
+  return s;
+}
+
+/// The same settings as predict's flags ("--min-bin-freq", "5", ...): what
+/// the tune stage passes and what the card prints — one spelling of both.
+std::vector<std::string> flags_of(const json& settings) {
+  std::vector<std::string> f;
+  for (const std::string& k : pprnet::infer::settings_keys()) {
+    if (!settings.contains(k)) continue;
+    const json& v = settings[k];
+    f.push_back(pprnet::cli::settings_flag(k));
+    f.push_back(v.is_string() ? v.get<std::string>()
+                : v.is_number_integer() ? std::to_string(v.get<int64_t>())
+                : v.is_boolean() ? (v.get<bool>() ? "true" : "false")
+                                  : fmt::format("{}", v.get<double>()));
+  }
+  return f;
+}
 
 std::string hms(double s) {
   s = std::max(0.0, s);
@@ -595,6 +623,33 @@ void Fit::stage_tune() {
   for (const auto& g : grid)
     if (g["val_ap"].get<double>() > best["val_ap"].get<double>()) best = g;
   if (!best.contains("score")) best["score"] = "visibility";
+  {
+    // The mean shift's seeding threshold at the grid's best point: with it
+    // at the default 20 per pass the cluster size above hardly matters, and
+    // crowded heaps of a small part (the washer: 8.5 mm bins, 2-3 mm vote
+    // spread split over several bins) lose whole instances to it
+    // (docs/inference.md, "Seeding").
+    json sel = st_.value("tune_bin_freq", json::array());
+    const int freqs[] = {10, 5};
+    size_t j = 0;
+    for (int f : freqs) {
+      ++j;
+      bool done = false;
+      for (const auto& g : sel) done = done || g["min_bin_freq"].get<int>() == f;
+      if (done) continue;
+      stage_ = fmt::format("tune seeding {}/{}", j, std::size(freqs));
+      std::vector<std::string> args = flags_of(settings_of(best));
+      args.insert(args.end(), {"--min-bin-freq", std::to_string(f)});
+      sel.push_back({{"min_bin_freq", f}, {"val_ap", val_ap(ckpt, "tune", args)}});
+      st_["tune_bin_freq"] = sel;
+      save();
+    }
+    for (const auto& g : sel)
+      if (g["val_ap"].get<double>() > best["val_ap"].get<double>()) {
+        best["val_ap"] = g["val_ap"];
+        best["min_bin_freq"] = g["min_bin_freq"];
+      }
+  }
   if (a_.confidence_head) {
     // With the PPR-Net++ head: the fraction of each instance's most
     // confident votes that make its pose, at the grid's best point (its
@@ -608,11 +663,9 @@ void Fit::stage_tune() {
       for (const auto& g : sel) done = done || g["confidence_select"].get<double>() == f;
       if (done) continue;
       stage_ = fmt::format("tune confidence {}/{}", j, std::size(fractions));
-      const double ap = val_ap(
-          ckpt, "tune",
-          {"--visibility-threshold", fmt::format("{}", best["visibility_threshold"].get<double>()),
-           "--min-members", std::to_string(best["min_members"].get<int>()), "--score",
-           best["score"].get<std::string>(), "--confidence-select", fmt::format("{}", f)});
+      std::vector<std::string> args = flags_of(settings_of(best));
+      args.insert(args.end(), {"--confidence-select", fmt::format("{}", f)});
+      const double ap = val_ap(ckpt, "tune", args);
       sel.push_back({{"confidence_select", f}, {"val_ap", ap}});
       st_["tune_confidence"] = sel;
       save();
@@ -642,20 +695,10 @@ void Fit::stage_eval() {
         {"model", "export", (work_ / "best-ap.ckpt").string(), "--out",
          (out_ / "model.ckpt").string(), "--force"});
   const json& inf = st_["inference"];
-  json inference_file = {
-      {"visibility_threshold", inf["visibility_threshold"]},
-      {"min_members", inf["min_members"]},
-      {"score", inf.value("score", std::string("visibility"))},
-      {"chosen_on", "validation heaps (seed " + std::to_string(a_.seed + 1) + "), Siléane AP"}};
-  std::vector<std::string> flags{
-      "--visibility-threshold", fmt::format("{}", inf["visibility_threshold"].get<double>()),
-      "--min-members", std::to_string(inf["min_members"].get<int>()), "--score",
-      inf.value("score", std::string("visibility"))};
-  if (inf.contains("confidence_select")) {
-    inference_file["confidence_select"] = inf["confidence_select"];
-    flags.insert(flags.end(), {"--confidence-select",
-                               fmt::format("{}", inf["confidence_select"].get<double>())});
-  }
+  json inference_file = settings_of(inf);
+  const std::vector<std::string> flags = flags_of(inference_file);
+  inference_file["chosen_on"] =
+      "validation heaps (seed " + std::to_string(a_.seed + 1) + "), Siléane AP";
   pprnet::io::write_json_file((out_ / "inference.json").string(), inference_file);
   json ev = st_.value("eval", json::object());
   struct Run {
@@ -767,16 +810,12 @@ void Fit::stage_card() {
   const json& inf = st_["inference"];
   md += fmt::format(
       "\n## Inference settings (chosen on validation, `inference.json`)\n\n"
-      "`--visibility-threshold {} --min-members {} --score {}{}` (validation AP {:.3f}; grid of "
-      "visibility 0.1/0.2/0.35 × cluster size 10/20/40 × score agreement/visibility{}).\n",
-      inf["visibility_threshold"].get<double>(), inf["min_members"].get<int>(),
-      inf.value("score", std::string("visibility")),
+      "`{}` (validation AP {:.3f}; grid of visibility 0.1/0.2/0.35 × cluster size 10/20/40 × "
+      "score agreement/visibility, then the seeding threshold 20/10/5 per pass at the best "
+      "point{}).\n",
+      fmt::join(flags_of(settings_of(inf)), " "), inf["val_ap"].get<double>(),
       inf.contains("confidence_select")
-          ? fmt::format(" --confidence-select {}", inf["confidence_select"].get<double>())
-          : std::string(),
-      inf["val_ap"].get<double>(),
-      inf.contains("confidence_select")
-          ? ", then the confidence head's vote fraction 1/0.5/0.25/0.1 at the best point"
+          ? ", then the confidence head's vote fraction 1/0.5/0.25/0.1"
           : "");
   md += fmt::format(
       "\n## Data and training\n\n"

@@ -9,6 +9,7 @@
 #include "pprnet/infer/overlay.h"
 #include "pprnet/infer/point_file.h"
 #include "pprnet/infer/predictor.h"
+#include "pprnet/infer/settings_json.h"
 #include "pprnet/io/camera_io.h"
 #include "pprnet/io/json_io.h"
 #include "pprnet/io/png_io.h"
@@ -21,6 +22,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -204,41 +206,15 @@ void setup(CLI::App& root) {
     // The inference settings `pprnet fit` chose on validation
     // (MODEL_DIR/inference.json) are this model's defaults; options given
     // on the command line win.
-    const std::filesystem::path inf = std::filesystem::path(c->model).parent_path() / "inference.json";
-    if (std::filesystem::is_regular_file(inf)) {
-      const nlohmann::json j = pprnet::io::read_json_file(inf.string());
+    if (const auto s = pprnet::infer::load_model_settings(c->model)) {
+      std::set<std::string> given;
+      for (const std::string& k : pprnet::infer::settings_keys())
+        if (cmd->count(pprnet::cli::settings_flag(k)) > 0) given.insert(k);
       std::vector<std::string> used;
-      if (cmd->count("--visibility-threshold") == 0 && j.contains("visibility_threshold")) {
-        c->opt.visibility_threshold = j.at("visibility_threshold").get<double>();
-        used.push_back(fmt::format("--visibility-threshold {}", c->opt.visibility_threshold));
-      }
-      if (cmd->count("--min-members") == 0 && j.contains("min_members")) {
-        c->opt.min_members = j.at("min_members").get<int64_t>();
-        PPRNET_CHECK(c->opt.min_members >= 1 && c->opt.min_members <= pprnet::cli::kMaxPoints,
-                     "{}: min_members {} out of range", inf.string(), c->opt.min_members);
-        used.push_back(fmt::format("--min-members {}", c->opt.min_members));
-      }
-      if (cmd->count("--confidence-select") == 0 && j.contains("confidence_select")) {
-        const nlohmann::json& v = j.at("confidence_select");
-        PPRNET_CHECK(v.is_number() && v.get<double>() > 0 && v.get<double>() <= 1,
-                     "{}: confidence_select {} is not a fraction in (0, 1]", inf.string(),
-                     v.dump());
-        c->opt.confidence_fraction = v.get<double>();
-        used.push_back(fmt::format("--confidence-select {}", c->opt.confidence_fraction));
-      }
-      if (cmd->count("--score") == 0 && j.contains("score")) {
-        const nlohmann::json& sc = j.at("score");
-        const auto score =
-            sc.is_string() ? pprnet::cluster::find_instance_score(sc.get<std::string>())
-                           : std::nullopt;
-        PPRNET_CHECK(score.has_value(), "{}: score {} is not one of \"{}\"", inf.string(),
-                     sc.dump(), fmt::join(pprnet::cluster::instance_score_names(), "\", \""));
-        c->opt.score = *score;
-        used.push_back(fmt::format("--score {}", pprnet::cluster::to_string(c->opt.score)));
-      }
+      c->opt = pprnet::infer::apply_model_settings(*s, c->opt, given, &used);
       if (!used.empty() && !c->quiet)
-        std::fprintf(stderr, "predict: the model's settings (%s): %s\n", inf.c_str(),
-                     fmt::format("{}", fmt::join(used, " ")).c_str());
+        std::fprintf(stderr, "predict: the model's settings (%s): %s\n", s->file.c_str(),
+                     pprnet::infer::settings_as_flags(used, c->opt).c_str());
     }
     run_predict(*c);
   });

@@ -4,6 +4,7 @@
 #include "pprnet/core/log.h"
 #include "pprnet/data/scene_crop.h"
 #include "pprnet/io/camera_io.h"
+#include "pprnet/infer/settings_json.h"
 #include "pprnet/io/png_io.h"
 
 #include <fcntl.h>
@@ -78,33 +79,11 @@ void check_camera_size(const Camera& cam, const RequestLimits& limits) {
                                cam.width, cam.height, limits.max_image_pixels));
 }
 
-infer::PredictOptions apply_options(infer::PredictOptions o, const json& j) {
+/// A request's "options" over the server's defaults (one parser with a
+/// model's inference.json: infer/settings_json.h).
+infer::PredictOptions apply_options(const infer::PredictOptions& o, const json& j) {
   if (!j.contains("options")) return o;
-  const json& x = j["options"];
-  PPRNET_CHECK(x.is_object(), "\"options\" must be an object");
-  for (auto it = x.begin(); it != x.end(); ++it) {
-    const std::string& k = it.key();
-    if (k == "visibility_threshold" && it->is_number())
-      o.visibility_threshold = it->get<float>();
-    else if (k == "icp" && it->is_boolean())
-      o.icp = it->get<bool>();
-    else if (k == "min_members" && it->is_number_integer())
-      o.min_members = it->get<int64_t>();
-    else if (k == "bandwidth" && it->is_number())
-      o.bandwidth = it->get<double>();
-    else if (k == "passes" && it->is_number_integer())
-      o.network_passes = it->get<int64_t>();
-    else if (k == "score" && it->is_string())
-      o.score = cluster::parse_instance_score(it->get<std::string>());
-    else if (k == "confidence_select" && it->is_number())
-      o.confidence_fraction = it->get<double>();
-    else if (k == "min_confidence" && it->is_number())
-      o.min_confidence = it->get<float>();
-    else
-      fail("\"options\".{}: unknown option or wrong type", k);
-  }
-  o.validate();
-  return o;
+  return infer::apply_options_json(j["options"], o, "\"options\"");
 }
 
 /// A request's bin removal: its own fields over the server's defaults.

@@ -1,0 +1,175 @@
+#include "pprnet/infer/settings_json.h"
+
+#include "pprnet/core/error.h"
+#include "pprnet/io/json_io.h"
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <functional>
+#include <map>
+
+namespace pprnet::infer {
+namespace {
+
+using nlohmann::json;
+
+struct Key {
+  const char* name;
+  /// Sets the field from v, or throws with a message that follows "<ctx>: <key> <v> ".
+  std::function<void(const json& v, PredictOptions& o)> set;
+  /// The field's value as the CLI spells it.
+  std::function<std::string(const PredictOptions& o)> show;
+};
+
+[[noreturn]] void bad(const std::string& ctx, const char* key, const json& v, const std::string& why) {
+  throw Error(fmt::format("{}: {} {} {}", ctx, key, v.dump(), why));
+}
+
+const std::vector<Key>& keys() {
+  static const std::vector<Key> k = {
+      {"visibility_threshold",
+       [](const json& v, PredictOptions& o) {
+         if (!v.is_number() || !std::isfinite(v.get<double>())) throw std::invalid_argument("is not a finite number");
+         o.visibility_threshold = v.get<float>();
+       },
+       [](const PredictOptions& o) { return fmt::format("{}", o.visibility_threshold); }},
+      {"min_members",
+       [](const json& v, PredictOptions& o) {
+         if (!v.is_number_integer() || v.get<int64_t>() < 1) throw std::invalid_argument("is not an integer >= 1");
+         o.min_members = v.get<int64_t>();
+       },
+       [](const PredictOptions& o) { return fmt::format("{}", o.min_members); }},
+      {"min_bin_freq",
+       [](const json& v, PredictOptions& o) {
+         if (!v.is_number_integer() || v.get<int64_t>() < 1 || v.get<int64_t>() > (1 << 30))
+           throw std::invalid_argument("is not an integer >= 1");
+         o.min_bin_freq = v.get<int>();
+       },
+       [](const PredictOptions& o) { return fmt::format("{}", o.min_bin_freq); }},
+      {"bandwidth",
+       [](const json& v, PredictOptions& o) {
+         if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < 0)
+           throw std::invalid_argument("is not a number of metres >= 0 (0: from the diameter)");
+         o.bandwidth = v.get<double>();
+       },
+       [](const PredictOptions& o) { return fmt::format("{}", o.bandwidth); }},
+      {"passes",
+       [](const json& v, PredictOptions& o) {
+         if (!v.is_number_integer() || v.get<int64_t>() < 1 || v.get<int64_t>() > 64)
+           throw std::invalid_argument("is not an integer in [1, 64]");
+         o.network_passes = v.get<int64_t>();
+       },
+       [](const PredictOptions& o) { return fmt::format("{}", o.network_passes); }},
+      {"score",
+       [](const json& v, PredictOptions& o) {
+         const auto s = v.is_string() ? cluster::find_instance_score(v.get<std::string>()) : std::nullopt;
+         if (!s)
+           throw std::invalid_argument(fmt::format(
+               "is not one of \"{}\"", fmt::join(cluster::instance_score_names(), "\", \"")));
+         o.score = *s;
+       },
+       [](const PredictOptions& o) { return cluster::to_string(o.score); }},
+      {"confidence_select",
+       [](const json& v, PredictOptions& o) {
+         if (!v.is_number() || !(v.get<double>() > 0 && v.get<double>() <= 1))
+           throw std::invalid_argument("is not a fraction in (0, 1]");
+         o.confidence_fraction = v.get<double>();
+       },
+       [](const PredictOptions& o) { return fmt::format("{}", o.confidence_fraction); }},
+      {"min_confidence",
+       [](const json& v, PredictOptions& o) {
+         if (!v.is_number() || !(v.get<double>() >= 0 && v.get<double>() <= 1))
+           throw std::invalid_argument("is not a number in [0, 1]");
+         o.min_confidence = v.get<float>();
+       },
+       [](const PredictOptions& o) { return fmt::format("{}", o.min_confidence); }},
+      {"icp",
+       [](const json& v, PredictOptions& o) {
+         if (!v.is_boolean()) throw std::invalid_argument("is not true or false");
+         o.icp = v.get<bool>();
+       },
+       [](const PredictOptions& o) { return o.icp ? std::string("true") : std::string("false"); }},
+  };
+  return k;
+}
+
+const Key* find_key(const std::string& name) {
+  for (const Key& k : keys())
+    if (name == k.name) return &k;
+  return nullptr;
+}
+
+}  // namespace
+
+const std::vector<std::string>& settings_keys() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> n;
+    for (const Key& k : keys()) n.emplace_back(k.name);
+    return n;
+  }();
+  return names;
+}
+
+PredictOptions apply_options_json(const json& j, PredictOptions o, const std::string& context,
+                                  const std::set<std::string>& skip,
+                                  const std::set<std::string>& notes,
+                                  std::vector<std::string>* applied) {
+  PPRNET_CHECK(j.is_object(), "{} must be a JSON object, got {}", context, j.type_name());
+  for (auto it = j.begin(); it != j.end(); ++it)
+    if (!find_key(it.key()) && !notes.count(it.key()))
+      throw Error(fmt::format("{}: unknown option \"{}\" (known: {})", context, it.key(),
+                              fmt::join(settings_keys(), ", ")));
+  std::vector<std::string> set;
+  for (const Key& k : keys()) {  // settings_keys() order: the same result for any key order
+    const auto it = j.find(k.name);
+    if (it == j.end() || skip.count(k.name)) continue;
+    try {
+      k.set(*it, o);
+    } catch (const std::invalid_argument& e) {
+      bad(context, k.name, *it, e.what());
+    }
+    set.emplace_back(k.name);
+  }
+  try {
+    o.validate();
+  } catch (const Error& e) {
+    throw Error(fmt::format("{}: {}", context, e.what()));
+  }
+  if (applied) *applied = std::move(set);
+  return o;
+}
+
+std::filesystem::path model_settings_path(const std::filesystem::path& checkpoint) {
+  return checkpoint.parent_path() / "inference.json";
+}
+
+std::optional<ModelSettings> load_model_settings(const std::filesystem::path& checkpoint) {
+  const std::filesystem::path f = model_settings_path(checkpoint);
+  if (!std::filesystem::is_regular_file(f)) return std::nullopt;
+  ModelSettings s{f, io::read_json_file(f.string())};
+  (void)apply_model_settings(s, PredictOptions());  // every error now, before any work
+  return s;
+}
+
+PredictOptions apply_model_settings(const ModelSettings& s, PredictOptions o,
+                                    const std::set<std::string>& given,
+                                    std::vector<std::string>* applied) {
+  return apply_options_json(s.values, std::move(o), s.file.string(), given,
+                            {"chosen_on", "val_ap"}, applied);
+}
+
+std::string settings_as_flags(const std::vector<std::string>& names, const PredictOptions& o) {
+  std::vector<std::string> parts;
+  for (const std::string& n : names) {
+    const Key* k = find_key(n);
+    if (!k) continue;
+    std::string flag = n;
+    for (char& c : flag)
+      if (c == '_') c = '-';
+    parts.push_back(fmt::format("--{} {}", flag, k->show(o)));
+  }
+  return fmt::format("{}", fmt::join(parts, " "));
+}
+
+}  // namespace pprnet::infer
