@@ -9,6 +9,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <unistd.h>
 
 namespace fs = std::filesystem;
@@ -47,6 +48,40 @@ TEST(SettingsJson, EveryKeySetsItsField) {
   EXPECT_EQ(applied, pprnet::infer::settings_keys());
   EXPECT_EQ(pprnet::infer::settings_as_flags({"min_bin_freq", "score"}, o),
             "--min-bin-freq 5 --score visibility");
+}
+
+TEST(SettingsJson, ToJsonRoundTripsEveryKey) {
+  // Random settings → JSON → parsed onto the defaults: the same settings.
+  std::mt19937 rng(7);
+  for (int trial = 0; trial < 50; ++trial) {
+    PredictOptions o;
+    o.visibility_threshold = std::uniform_int_distribution<int>(0, 100)(rng) / 100.0f;
+    o.min_members = std::uniform_int_distribution<int64_t>(1, 200)(rng);
+    o.min_bin_freq = std::uniform_int_distribution<int>(1, 80)(rng);
+    o.bandwidth = std::uniform_real_distribution<double>(0, 0.1)(rng);
+    o.network_passes = std::uniform_int_distribution<int64_t>(1, 64)(rng);
+    o.score = pprnet::cluster::find_instance_score(
+                  pprnet::cluster::instance_score_names()[trial % pprnet::cluster::instance_score_names().size()])
+                  .value();
+    o.confidence_fraction = std::uniform_int_distribution<int>(1, 100)(rng) / 100.0;
+    o.min_confidence = std::uniform_int_distribution<int>(0, 100)(rng) / 100.0f;
+    o.icp = trial % 2 == 1;
+    const json j = pprnet::infer::settings_to_json(o);
+    ASSERT_EQ(j.size(), pprnet::infer::settings_keys().size());
+    const PredictOptions b = pprnet::infer::apply_options_json(j, PredictOptions(), "t");
+    EXPECT_EQ(b.visibility_threshold, o.visibility_threshold);
+    EXPECT_EQ(b.min_members, o.min_members);
+    EXPECT_EQ(b.min_bin_freq, o.min_bin_freq);
+    EXPECT_EQ(b.bandwidth, o.bandwidth);
+    EXPECT_EQ(b.network_passes, o.network_passes);
+    EXPECT_EQ(b.score, o.score);
+    EXPECT_EQ(b.confidence_fraction, o.confidence_fraction);
+    EXPECT_EQ(b.min_confidence, o.min_confidence);
+    EXPECT_EQ(b.icp, o.icp);
+  }
+  PredictOptions o;
+  o.visibility_threshold = 0.35f;
+  EXPECT_EQ(pprnet::infer::settings_to_json(o)["visibility_threshold"].dump(), "0.35");
 }
 
 TEST(SettingsJson, SkippedKeysKeepTheCallersValue) {

@@ -1,6 +1,9 @@
 // `pprnet serve` as a process: it prints its port, answers, and on SIGTERM
 // finishes and exits 0 (skips without the binary or the shipped model).
+#include "pprnet/io/json_io.h"
+
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 #include <httplib.h>
 #include <signal.h>
 #include <spawn.h>
@@ -46,6 +49,14 @@ TEST(ServeCli, AnswersAndStopsCleanlyOnSigterm) {
   auto h = cl.Get("/health");
   ASSERT_TRUE(h);
   EXPECT_EQ(h->status, 200);
+  // The model's own settings (models/washer/inference.json) are the
+  // service's defaults, not the library's.
+  const nlohmann::json inf = pprnet::io::read_json_file((model.parent_path() / "inference.json").string());
+  const nlohmann::json opts = nlohmann::json::parse(h->body).at("options");
+  for (const char* k : {"visibility_threshold", "min_members", "min_bin_freq", "score"})
+    if (inf.contains(k)) {
+      EXPECT_EQ(opts.at(k), inf.at(k)) << k << " in " << h->body;
+    }
   ::kill(pid, SIGTERM);
   int st = 0;
   const auto t0 = std::chrono::steady_clock::now();

@@ -20,11 +20,17 @@ struct Key {
   std::function<void(const json& v, PredictOptions& o)> set;
   /// The field's value as the CLI spells it.
   std::function<std::string(const PredictOptions& o)> show;
+  /// The field's value as JSON.
+  std::function<json(const PredictOptions& o)> get;
 };
 
 [[noreturn]] void bad(const std::string& ctx, const char* key, const json& v, const std::string& why) {
   throw Error(fmt::format("{}: {} {} {}", ctx, key, v.dump(), why));
 }
+
+/// A float field as the double its shortest decimal spelling means (0.35f →
+/// 0.35, not 0.3499999940395355), so JSON shows what was set.
+double shortest(float f) { return std::stod(fmt::format("{}", f)); }
 
 const std::vector<Key>& keys() {
   static const std::vector<Key> k = {
@@ -33,34 +39,39 @@ const std::vector<Key>& keys() {
          if (!v.is_number() || !std::isfinite(v.get<double>())) throw std::invalid_argument("is not a finite number");
          o.visibility_threshold = v.get<float>();
        },
-       [](const PredictOptions& o) { return fmt::format("{}", o.visibility_threshold); }},
+       [](const PredictOptions& o) { return fmt::format("{}", o.visibility_threshold); },
+       [](const PredictOptions& o) { return json(shortest(o.visibility_threshold)); }},
       {"min_members",
        [](const json& v, PredictOptions& o) {
          if (!v.is_number_integer() || v.get<int64_t>() < 1) throw std::invalid_argument("is not an integer >= 1");
          o.min_members = v.get<int64_t>();
        },
-       [](const PredictOptions& o) { return fmt::format("{}", o.min_members); }},
+       [](const PredictOptions& o) { return fmt::format("{}", o.min_members); },
+       [](const PredictOptions& o) { return json(o.min_members); }},
       {"min_bin_freq",
        [](const json& v, PredictOptions& o) {
          if (!v.is_number_integer() || v.get<int64_t>() < 1 || v.get<int64_t>() > (1 << 30))
            throw std::invalid_argument("is not an integer >= 1");
          o.min_bin_freq = v.get<int>();
        },
-       [](const PredictOptions& o) { return fmt::format("{}", o.min_bin_freq); }},
+       [](const PredictOptions& o) { return fmt::format("{}", o.min_bin_freq); },
+       [](const PredictOptions& o) { return json(o.min_bin_freq); }},
       {"bandwidth",
        [](const json& v, PredictOptions& o) {
          if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < 0)
            throw std::invalid_argument("is not a number of metres >= 0 (0: from the diameter)");
          o.bandwidth = v.get<double>();
        },
-       [](const PredictOptions& o) { return fmt::format("{}", o.bandwidth); }},
+       [](const PredictOptions& o) { return fmt::format("{}", o.bandwidth); },
+       [](const PredictOptions& o) { return json(o.bandwidth); }},
       {"passes",
        [](const json& v, PredictOptions& o) {
          if (!v.is_number_integer() || v.get<int64_t>() < 1 || v.get<int64_t>() > 64)
            throw std::invalid_argument("is not an integer in [1, 64]");
          o.network_passes = v.get<int64_t>();
        },
-       [](const PredictOptions& o) { return fmt::format("{}", o.network_passes); }},
+       [](const PredictOptions& o) { return fmt::format("{}", o.network_passes); },
+       [](const PredictOptions& o) { return json(o.network_passes); }},
       {"score",
        [](const json& v, PredictOptions& o) {
          const auto s = v.is_string() ? cluster::find_instance_score(v.get<std::string>()) : std::nullopt;
@@ -69,27 +80,31 @@ const std::vector<Key>& keys() {
                "is not one of \"{}\"", fmt::join(cluster::instance_score_names(), "\", \"")));
          o.score = *s;
        },
-       [](const PredictOptions& o) { return cluster::to_string(o.score); }},
+       [](const PredictOptions& o) { return cluster::to_string(o.score); },
+       [](const PredictOptions& o) { return json(cluster::to_string(o.score)); }},
       {"confidence_select",
        [](const json& v, PredictOptions& o) {
          if (!v.is_number() || !(v.get<double>() > 0 && v.get<double>() <= 1))
            throw std::invalid_argument("is not a fraction in (0, 1]");
          o.confidence_fraction = v.get<double>();
        },
-       [](const PredictOptions& o) { return fmt::format("{}", o.confidence_fraction); }},
+       [](const PredictOptions& o) { return fmt::format("{}", o.confidence_fraction); },
+       [](const PredictOptions& o) { return json(o.confidence_fraction); }},
       {"min_confidence",
        [](const json& v, PredictOptions& o) {
          if (!v.is_number() || !(v.get<double>() >= 0 && v.get<double>() <= 1))
            throw std::invalid_argument("is not a number in [0, 1]");
          o.min_confidence = v.get<float>();
        },
-       [](const PredictOptions& o) { return fmt::format("{}", o.min_confidence); }},
+       [](const PredictOptions& o) { return fmt::format("{}", o.min_confidence); },
+       [](const PredictOptions& o) { return json(shortest(o.min_confidence)); }},
       {"icp",
        [](const json& v, PredictOptions& o) {
          if (!v.is_boolean()) throw std::invalid_argument("is not true or false");
          o.icp = v.get<bool>();
        },
-       [](const PredictOptions& o) { return o.icp ? std::string("true") : std::string("false"); }},
+       [](const PredictOptions& o) { return o.icp ? std::string("true") : std::string("false"); },
+       [](const PredictOptions& o) { return json(o.icp); }},
   };
   return k;
 }
@@ -138,6 +153,12 @@ PredictOptions apply_options_json(const json& j, PredictOptions o, const std::st
   }
   if (applied) *applied = std::move(set);
   return o;
+}
+
+json settings_to_json(const PredictOptions& o) {
+  json j = json::object();
+  for (const Key& k : keys()) j[k.name] = k.get(o);
+  return j;
 }
 
 std::filesystem::path model_settings_path(const std::filesystem::path& checkpoint) {

@@ -44,6 +44,10 @@ PredictOptions apply_options_json(const nlohmann::json& j, PredictOptions o,
                                   const std::set<std::string>& notes = {},
                                   std::vector<std::string>* applied = nullptr);
 
+/// Every key of settings_keys() with its value in `o` (the same types the
+/// parser takes: apply_options_json(settings_to_json(o), x) sets them all).
+nlohmann::json settings_to_json(const PredictOptions& o);
+
 /// A model's own inference settings.
 struct ModelSettings {
   std::filesystem::path file;  ///< MODEL_DIR/inference.json

@@ -695,6 +695,9 @@ PredictServer::PredictServer(const infer::Predictor& predictor, ServerOptions o)
   });
   svr.Get("/health", [im](const httplib::Request&, httplib::Response& res) {
     json j = health_json(*im->predictor);
+    // The settings every request starts from (the model's inference.json
+    // over the library's defaults): what a cell gets without "options".
+    j["options"] = infer::settings_to_json(im->o.predict);
     j["load"] = {{"predict_in_progress", im->predict_load.load()},
                  {"predict_capacity", im->o.threads + im->o.queue},
                  {"connections", im->connections.load()}};
