@@ -7,6 +7,7 @@
 #include "pprnet/core/error.h"
 #include "pprnet/data/scene_crop.h"
 #include "pprnet/infer/detector.h"
+#include "pprnet/infer/settings_json.h"
 #include "pprnet/io/camera_io.h"
 #include "pprnet/io/png_io.h"
 
@@ -26,6 +27,7 @@ const std::string kModel = std::string(PPRNET_SOURCE_DIR) + "/models/washer/mode
 DetectorOptions permissive() {
   DetectorOptions o;
   o.setup.threads = 1;
+  o.model_settings = false;  // these, not the washer model's inference.json
   o.predict.visibility_threshold = -1e9f;
   o.predict.min_bin_freq = 1;
   o.predict.min_members = 1;
@@ -41,6 +43,38 @@ void expect_same(const PredictResult& a, const PredictResult& b) {
     EXPECT_EQ(a.detections[k].T_world_obj.R, b.detections[k].T_world_obj.R) << k;
     EXPECT_EQ(a.detections[k].score, b.detections[k].score) << k;
     EXPECT_EQ(a.detections[k].class_name, b.detections[k].class_name) << k;
+  }
+}
+
+TEST(Detector, TheModelsOwnSettingsApplyUnlessOwnOrOff) {
+  // models/washer/inference.json sets (among others) min_bin_freq and the
+  // visibility threshold; a Detector uses them as `pprnet predict` does.
+  if (!fs::exists(kModel)) GTEST_SKIP() << "no " << kModel;
+  const auto s = load_model_settings(kModel);
+  ASSERT_TRUE(s.has_value());
+  ASSERT_TRUE(s->values.contains("min_bin_freq") && s->values.contains("visibility_threshold"));
+  const int file_freq = s->values["min_bin_freq"].get<int>();
+  const float file_vis = s->values["visibility_threshold"].get<float>();
+  DetectorOptions o;
+  o.setup.threads = 1;
+  o.predict.min_bin_freq = file_freq + 7;
+  o.predict.visibility_threshold = file_vis + 0.25f;
+  {
+    const Detector d(kModel, o);
+    EXPECT_EQ(d.options().predict.min_bin_freq, file_freq);
+    EXPECT_EQ(d.options().predict.visibility_threshold, file_vis);
+  }
+  o.own_settings = {"min_bin_freq"};
+  {
+    const Detector d(kModel, o);
+    EXPECT_EQ(d.options().predict.min_bin_freq, file_freq + 7);
+    EXPECT_EQ(d.options().predict.visibility_threshold, file_vis);
+  }
+  o.model_settings = false;
+  {
+    const Detector d(kModel, o);
+    EXPECT_EQ(d.options().predict.min_bin_freq, file_freq + 7);
+    EXPECT_EQ(d.options().predict.visibility_threshold, file_vis + 0.25f);
   }
 }
 

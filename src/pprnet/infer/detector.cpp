@@ -1,5 +1,7 @@
 #include "pprnet/infer/detector.h"
 
+#include "pprnet/infer/settings_json.h"
+
 #include "pprnet/cloud/point_cloud.h"
 #include "pprnet/core/error.h"
 
@@ -7,6 +9,9 @@ namespace pprnet::infer {
 
 Detector::Detector(const std::string& model_path, DetectorOptions options)
     : options_(std::move(options)), predictor_(model_path, options_.setup) {
+  if (options_.model_settings)
+    if (const auto s = load_model_settings(model_path))
+      options_.predict = apply_model_settings(*s, options_.predict, options_.own_settings);
   options_.predict.validate();
   PPRNET_CHECK(options_.empty_bin_margin >= 0 && options_.empty_bin_sigmas >= 0 &&
                    options_.empty_bin_median_radius >= 0,

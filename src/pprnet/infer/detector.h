@@ -27,6 +27,7 @@
 #include "pprnet/io/camera_io.h"
 #include "pprnet/io/png_io.h"
 
+#include <set>
 #include <string>
 #include <vector>
 
@@ -38,6 +39,14 @@ struct DetectorOptions {
   /// Thresholds, ICP, pick order (detect.h); the defaults are those of
   /// `pprnet predict`.
   PredictOptions predict;
+  /// Apply the model's own settings (MODEL_DIR/inference.json beside the
+  /// checkpoint, chosen by `pprnet fit` on validation; settings_json.h)
+  /// over `predict`, except the keys named in `own_settings` ("min_members",
+  /// "min_bin_freq", ...: settings_keys()) — as `pprnet predict` lets
+  /// options given on its command line win. false: exactly `predict`.
+  /// options() shows the result.
+  bool model_settings = true;
+  std::set<std::string> own_settings;
   /// Empty-bin crop (data/scene_crop.h, the CLI's --empty-bin-* options):
   /// a pixel is kept when nearer than the empty bin by max(margin,
   /// sigmas × the capture's measured noise); median filter of the capture.
@@ -48,8 +57,10 @@ struct DetectorOptions {
 
 class Detector {
  public:
-  /// Loads the checkpoint; throws pprnet::Error naming the file when it is
-  /// missing or not a pprnet model, or when the options are invalid.
+  /// Loads the checkpoint (and its inference.json, see model_settings);
+  /// throws pprnet::Error naming the file when it is missing or not a
+  /// pprnet model, when its inference.json is bad, or when the options are
+  /// invalid.
   explicit Detector(const std::string& model_path, DetectorOptions options = {});
 
   /// `depth` in metres (0 = no depth), of the camera's size; `empty_bin`:
