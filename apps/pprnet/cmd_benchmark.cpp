@@ -6,9 +6,11 @@
 #include "pprnet/cluster/instances.h"
 #include "pprnet/cloud/point_cloud.h"
 #include "pprnet/core/error.h"
+#include "pprnet/infer/settings_json.h"
 
 #include <cstdio>
 #include <memory>
+#include <set>
 #include <sstream>
 
 namespace {
@@ -26,7 +28,7 @@ struct Args {
   int64_t passes = pprnet::infer::PredictOptions().network_passes;
 };
 
-void run(const Args& a) {
+void run(const Args& a, const std::set<std::string>& given) {
   namespace bm = pprnet::benchmark;
   bm::SileaneBenchmarkOptions o;
   const bool all_given =
@@ -47,6 +49,16 @@ void run(const Args& a) {
   o.threads = a.threads;
   o.predict.score = pprnet::cluster::parse_instance_score(a.score);
   o.predict.network_passes = a.passes;
+  // The model's own settings (MODEL_DIR/inference.json, chosen on its
+  // validation heaps) as predict uses them; --score / --passes given win,
+  // and the benchmark runs with and without ICP itself.
+  if (const auto s = pprnet::infer::load_model_settings(a.model)) {
+    std::vector<std::string> used;
+    o.predict = pprnet::infer::apply_model_settings(*s, o.predict, given, &used);
+    if (!used.empty() && !a.quiet)
+      std::fprintf(stderr, "benchmark: the model's settings (%s): %s\n", s->file.c_str(),
+                   pprnet::infer::settings_as_flags(used, o.predict).c_str());
+  }
   o.progress = !a.quiet;
   std::stringstream ss(a.crops);
   for (std::string item; std::getline(ss, item, ',');) {
@@ -105,7 +117,12 @@ void setup(CLI::App& root) {
       ->capture_default_str();
   cmd->add_flag("--json", a->json, "Print the report as JSON");
   cmd->add_flag("--quiet", a->quiet, "No progress lines");
-  cmd->callback([a] { run(*a); });
+  cmd->callback([a, cmd] {
+    std::set<std::string> given{"icp"};
+    if (cmd->count("--score") > 0) given.insert("score");
+    if (cmd->count("--passes") > 0) given.insert("passes");
+    run(*a, given);
+  });
 }
 
 PPRNET_REGISTER_COMMAND(setup);
