@@ -52,8 +52,8 @@ void setup(CLI::App& root) {
     // A trained model runs with its own settings (MODEL_DIR/inference.json)
     // as predict and serve do: the figures are the ones a user gets.
     if (!c->opts.model_path.empty())
-      if (const auto s = pprnet::infer::load_model_settings(c->opts.model_path))
-        c->opts.predict = pprnet::infer::apply_model_settings(*s, c->opts.predict, {"icp"});
+      c->opts.predict = pprnet::infer::apply_model_settings_logged(
+          c->opts.model_path, c->opts.predict, {"icp"}, "bench predict", c->json);
     const auto r = pprnet::infer::run_predict_benchmark(c->opts);
     if (c->json)
       std::printf("%s\n", pprnet::infer::to_json(r).dump(2).c_str());

@@ -52,13 +52,8 @@ void run(const Args& a, const std::set<std::string>& given) {
   // The model's own settings (MODEL_DIR/inference.json, chosen on its
   // validation heaps) as predict uses them; --score / --passes given win,
   // and the benchmark runs with and without ICP itself.
-  if (const auto s = pprnet::infer::load_model_settings(a.model)) {
-    std::vector<std::string> used;
-    o.predict = pprnet::infer::apply_model_settings(*s, o.predict, given, &used);
-    if (!used.empty() && !a.quiet)
-      std::fprintf(stderr, "benchmark: the model's settings (%s): %s\n", s->file.c_str(),
-                   pprnet::infer::settings_as_flags(used, o.predict).c_str());
-  }
+  o.predict =
+      pprnet::infer::apply_model_settings_logged(a.model, o.predict, given, "benchmark", a.quiet);
   o.progress = !a.quiet;
   std::stringstream ss(a.crops);
   for (std::string item; std::getline(ss, item, ',');) {

@@ -88,20 +88,14 @@ json settings_of(const json& point) {
   return s;
 }
 
-/// The same settings as predict's flags ("--min-bin-freq", "5", ...): what
-/// the tune stage passes and what the card prints — one spelling of both.
+/// The same settings as predict's arguments ("--min-bin-freq", "5", ...):
+/// what the tune stage passes and what the card prints — spelled by
+/// infer/settings_json.h, as predict logs them.
 std::vector<std::string> flags_of(const json& settings) {
-  std::vector<std::string> f;
-  for (const std::string& k : pprnet::infer::settings_keys()) {
-    if (!settings.contains(k)) continue;
-    const json& v = settings[k];
-    f.push_back(pprnet::cli::settings_flag(k));
-    f.push_back(v.is_string() ? v.get<std::string>()
-                : v.is_number_integer() ? std::to_string(v.get<int64_t>())
-                : v.is_boolean() ? (v.get<bool>() ? "true" : "false")
-                                  : fmt::format("{}", v.get<double>()));
-  }
-  return f;
+  std::vector<std::string> keys;
+  const auto o = pprnet::infer::apply_options_json(settings, pprnet::infer::PredictOptions(),
+                                                   "fit's inference settings", {}, {}, &keys);
+  return pprnet::infer::settings_as_args(keys, o);
 }
 
 std::string hms(double s) {
@@ -623,61 +617,40 @@ void Fit::stage_tune() {
   for (const auto& g : grid)
     if (g["val_ap"].get<double>() > best["val_ap"].get<double>()) best = g;
   if (!best.contains("score")) best["score"] = "visibility";
-  {
-    // The mean shift's seeding threshold at the grid's best point: with it
-    // at the default 20 per pass the cluster size above hardly matters, and
-    // crowded heaps of a small part (the washer: 8.5 mm bins, 2-3 mm vote
-    // spread split over several bins) lose whole instances to it
-    // (docs/inference.md, "Seeding").
-    json sel = st_.value("tune_bin_freq", json::array());
-    const int freqs[] = {10, 5};
-    size_t j = 0;
-    for (int f : freqs) {
-      ++j;
+  // One setting at a time at the best point so far: each value of `values`
+  // measured once (kept across a restart under `state_key`); the best
+  // strictly better one joins `best`.
+  auto tune_one = [&](const char* state_key, const char* key, const std::vector<json>& values,
+                      const char* label) {
+    json sel = st_.value(state_key, json::array());
+    for (size_t j = 0; j < values.size(); ++j) {
       bool done = false;
-      for (const auto& g : sel) done = done || g["min_bin_freq"].get<int>() == f;
+      for (const auto& g : sel) done = done || g[key] == values[j];
       if (done) continue;
-      stage_ = fmt::format("tune seeding {}/{}", j, std::size(freqs));
-      std::vector<std::string> args = flags_of(settings_of(best));
-      args.insert(args.end(), {"--min-bin-freq", std::to_string(f)});
-      sel.push_back({{"min_bin_freq", f}, {"val_ap", val_ap(ckpt, "tune", args)}});
-      st_["tune_bin_freq"] = sel;
+      stage_ = fmt::format("tune {} {}/{}", label, j + 1, values.size());
+      json point = settings_of(best);
+      point[key] = values[j];
+      sel.push_back({{key, values[j]}, {"val_ap", val_ap(ckpt, "tune", flags_of(point))}});
+      st_[state_key] = sel;
       save();
     }
     for (const auto& g : sel)
       if (g["val_ap"].get<double>() > best["val_ap"].get<double>()) {
         best["val_ap"] = g["val_ap"];
-        best["min_bin_freq"] = g["min_bin_freq"];
+        best[key] = g[key];
       }
-  }
+  };
+  // The mean shift's seeding threshold: with it at the default 20 per pass
+  // the cluster size above hardly matters, and crowded heaps of a small part
+  // (the washer: 8.5 mm bins, 2-3 mm vote spread split over several bins)
+  // lose whole instances to it (docs/inference.md, "Seeding").
+  tune_one("tune_bin_freq", "min_bin_freq", {10, 5}, "seeding");
   if (a_.confidence_head) {
     // With the PPR-Net++ head: the fraction of each instance's most
-    // confident votes that make its pose, at the grid's best point (its
-    // best value depends on the part: docs/model.md).
-    json sel = st_.value("tune_confidence", json::array());
-    const double fractions[] = {0.5, 0.25, 0.1};
-    size_t j = 0;
-    for (double f : fractions) {
-      ++j;
-      bool done = false;
-      for (const auto& g : sel) done = done || g["confidence_select"].get<double>() == f;
-      if (done) continue;
-      stage_ = fmt::format("tune confidence {}/{}", j, std::size(fractions));
-      std::vector<std::string> args = flags_of(settings_of(best));
-      args.insert(args.end(), {"--confidence-select", fmt::format("{}", f)});
-      const double ap = val_ap(ckpt, "tune", args);
-      sel.push_back({{"confidence_select", f}, {"val_ap", ap}});
-      st_["tune_confidence"] = sel;
-      save();
-    }
-    double best_ap = best["val_ap"].get<double>();
-    best["confidence_select"] = 1.0;
-    for (const auto& g : sel)
-      if (g["val_ap"].get<double>() > best_ap) {
-        best_ap = g["val_ap"].get<double>();
-        best["confidence_select"] = g["confidence_select"];
-      }
-    best["val_ap"] = best_ap;
+    // confident votes that make its pose (its best value depends on the
+    // part: docs/model.md); 1 (every member) unless another is better.
+    tune_one("tune_confidence", "confidence_select", {0.5, 0.25, 0.1}, "confidence");
+    if (!best.contains("confidence_select")) best["confidence_select"] = 1.0;
   }
   st_["inference"] = best;
   st_["stage_s"]["tune"] = t.s();

@@ -206,16 +206,10 @@ void setup(CLI::App& root) {
     // The inference settings `pprnet fit` chose on validation
     // (MODEL_DIR/inference.json) are this model's defaults; options given
     // on the command line win.
-    if (const auto s = pprnet::infer::load_model_settings(c->model)) {
-      std::set<std::string> given;
-      for (const std::string& k : pprnet::infer::settings_keys())
-        if (cmd->count(pprnet::cli::settings_flag(k)) > 0) given.insert(k);
-      std::vector<std::string> used;
-      c->opt = pprnet::infer::apply_model_settings(*s, c->opt, given, &used);
-      if (!used.empty() && !c->quiet)
-        std::fprintf(stderr, "predict: the model's settings (%s): %s\n", s->file.c_str(),
-                     pprnet::infer::settings_as_flags(used, c->opt).c_str());
-    }
+    std::set<std::string> given;
+    for (const std::string& k : pprnet::infer::settings_keys())
+      if (cmd->count(pprnet::infer::settings_flag(k)) > 0) given.insert(k);
+    c->opt = pprnet::infer::apply_model_settings_logged(c->model, c->opt, given, "predict", c->quiet);
     run_predict(*c);
   });
 }

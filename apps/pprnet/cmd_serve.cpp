@@ -67,13 +67,8 @@ void run_serve(ServeCli& c) {
   // The model's own settings (MODEL_DIR/inference.json, chosen by `pprnet
   // fit` on validation) are the defaults of every request; a request's
   // "options" still win. --icp decides ICP.
-  if (const auto s = infer::load_model_settings(c.model)) {
-    std::vector<std::string> used;
-    c.server.predict = infer::apply_model_settings(*s, c.server.predict, {"icp"}, &used);
-    if (!used.empty())
-      std::fprintf(stderr, "pprnet serve: the model's settings (%s): %s\n", s->file.c_str(),
-                   infer::settings_as_flags(used, c.server.predict).c_str());
-  }
+  c.server.predict =
+      infer::apply_model_settings_logged(c.model, c.server.predict, {"icp"}, "pprnet serve");
   if (!c.empty_bin.empty()) {
     std::ifstream f(c.empty_bin, std::ios::binary);
     PPRNET_CHECK(static_cast<bool>(f), "--empty-bin {}: cannot open the file", c.empty_bin);

@@ -56,14 +56,6 @@ inline CLI::Range scene_count() { return CLI::Range(int64_t{1}, kMaxScenes); }
 /// --threads (0: the default) and --workers.
 inline CLI::Range thread_count() { return CLI::Range(0, kMaxThreads); }
 
-/// The flag of an inference-settings key (infer/settings_json.h):
-/// min_bin_freq → --min-bin-freq.
-inline std::string settings_flag(std::string key) {
-  for (char& ch : key)
-    if (ch == '_') ch = '-';
-  return "--" + key;
-}
-
 }  // namespace pprnet::cli
 
 #define PPRNET_CLI_CONCAT2(a, b) a##b

@@ -1,9 +1,8 @@
 #include "pprnet/infer/detector.h"
 
-#include "pprnet/infer/settings_json.h"
-
 #include "pprnet/cloud/point_cloud.h"
 #include "pprnet/core/error.h"
+#include "pprnet/infer/settings_json.h"
 
 namespace pprnet::infer {
 

@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <cstdio>
 #include <functional>
 #include <map>
 
@@ -180,17 +181,38 @@ PredictOptions apply_model_settings(const ModelSettings& s, PredictOptions o,
                             {"chosen_on", "val_ap"}, applied);
 }
 
+std::string settings_flag(std::string key) {
+  for (char& c : key)
+    if (c == '_') c = '-';
+  return "--" + key;
+}
+
+std::vector<std::string> settings_as_args(const std::vector<std::string>& names,
+                                          const PredictOptions& o) {
+  std::vector<std::string> args;
+  for (const std::string& n : names)
+    if (const Key* k = find_key(n)) {
+      args.push_back(settings_flag(n));
+      args.push_back(k->show(o));
+    }
+  return args;
+}
+
 std::string settings_as_flags(const std::vector<std::string>& names, const PredictOptions& o) {
-  std::vector<std::string> parts;
-  for (const std::string& n : names) {
-    const Key* k = find_key(n);
-    if (!k) continue;
-    std::string flag = n;
-    for (char& c : flag)
-      if (c == '_') c = '-';
-    parts.push_back(fmt::format("--{} {}", flag, k->show(o)));
-  }
-  return fmt::format("{}", fmt::join(parts, " "));
+  return fmt::format("{}", fmt::join(settings_as_args(names, o), " "));
+}
+
+PredictOptions apply_model_settings_logged(const std::filesystem::path& checkpoint,
+                                           PredictOptions o, const std::set<std::string>& given,
+                                           const std::string& who, bool quiet) {
+  const auto s = load_model_settings(checkpoint);
+  if (!s) return o;
+  std::vector<std::string> used;
+  o = apply_model_settings(*s, std::move(o), given, &used);
+  if (!used.empty() && !quiet)
+    std::fprintf(stderr, "%s: the model's settings (%s): %s\n", who.c_str(), s->file.c_str(),
+                 settings_as_flags(used, o).c_str());
+  return o;
 }
 
 }  // namespace pprnet::infer

@@ -68,8 +68,24 @@ PredictOptions apply_model_settings(const ModelSettings& s, PredictOptions o,
                                     const std::set<std::string>& given = {},
                                     std::vector<std::string>* applied = nullptr);
 
-/// "--visibility-threshold 0.35, --min-members 10" for the keys given, with
-/// their values in `o` (for a log line saying what a model's file set).
+/// The command-line flag of a key: min_bin_freq → "--min-bin-freq".
+std::string settings_flag(std::string key);
+
+/// predict's arguments for the keys given, with their values in `o`:
+/// {"--visibility-threshold", "0.35", "--min-members", "10"}.
+std::vector<std::string> settings_as_args(const std::vector<std::string>& keys,
+                                          const PredictOptions& o);
+
+/// The same joined: "--visibility-threshold 0.35 --min-members 10" (for a
+/// log line saying what a model's file set).
 std::string settings_as_flags(const std::vector<std::string>& keys, const PredictOptions& o);
+
+/// Loads the checkpoint's inference.json (if any) and applies it over `o`
+/// except the keys in `given`; logs "<who>: the model's settings (FILE):
+/// FLAGS" to stderr unless `quiet` — what predict, serve and the benchmarks
+/// do at start-up.
+PredictOptions apply_model_settings_logged(const std::filesystem::path& checkpoint,
+                                           PredictOptions o, const std::set<std::string>& given,
+                                           const std::string& who, bool quiet = false);
 
 }  // namespace pprnet::infer
