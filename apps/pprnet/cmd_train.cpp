@@ -104,6 +104,12 @@ void setup(CLI::App& root) {
                   "(0 = the paper)")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
+  cmd->add_option("--size-norm", o->size_norm,
+                  "Size normalisation β in [0, 1]: weigh each point's pose errors by (mean "
+                  "class threshold / its class's threshold)^β, so that a small part's "
+                  "millimetres count as much as its pass threshold says (0 = the paper)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   cmd->add_option("--world-size", o->distributed.world_size, "Data-parallel processes")
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();

@@ -262,6 +262,57 @@ TEST(Loss, ClassBalanceWeighsEachClassByItsShareOfThePoints) {
   EXPECT_THROW(compute_loss(p, t, classes, bad), Error);
 }
 
+TEST(Loss, SizeNormWeighsEachClasssPoseErrorsByItsThreshold) {
+  // 50 points of class 0 (threshold 2 mm) each 1 cm off on x, 50 of class 1
+  // (8 mm) exact. Geometric mean 4 mm: multipliers (4/2)^β and (4/8)^β,
+  // scaled so that the weights keep their sum.
+  const int64_t n = 100, n0 = 50;
+  LossTargets t;
+  t.centres = torch::zeros({1, n, 3});
+  t.rotations = torch::eye(3).expand({1, n, 3, 3}).clone();
+  t.visibility = torch::ones({1, n});
+  t.class_ids = torch::ones({1, n}, torch::kLong);
+  t.class_ids.index_put_({0, torch::indexing::Slice(0, n0)}, 0);
+  NetOutput p = perfect(t, 2);
+  p.centres.index_put_({0, torch::indexing::Slice(0, n0), 0}, 0.01f);
+  const std::vector<ClassSymmetry> classes{finite({Mat3::Identity()}, Vec3(0.02, 0.03, 0.04)),
+                                           revolution(0.03, false)};
+  auto loss = [&](double beta, std::vector<double> sizes, const NetOutput& pp) {
+    LossOptions o;
+    o.size_norm = beta;
+    o.class_sizes = std::move(sizes);
+    return compute_loss(pp, t, classes, o);
+  };
+  const double plain = 200.0 * n0 * 0.01 / n;  // 1.0
+  EXPECT_NEAR(loss(0.0, {}, p).translation.item<double>(), plain, 1e-5);
+  // β = 1: 2 and 0.5, mean 1.25 → class 0 weighs 2 / 1.25 = 1.6.
+  EXPECT_NEAR(loss(1.0, {0.002, 0.008}, p).translation.item<double>(), plain * 1.6, 1e-4);
+  // β = 0.5: √2 and √0.5, mean (√2 + √0.5) / 2 → class 0: 2√2 / (√2 + √0.5) = 4/3.
+  EXPECT_NEAR(loss(0.5, {0.002, 0.008}, p).translation.item<double>(), plain * 4.0 / 3.0, 1e-4);
+  // Equal sizes: no change; the visibility and semantic terms never change.
+  EXPECT_NEAR(loss(1.0, {0.005, 0.005}, p).translation.item<double>(), plain, 1e-5);
+  const LossTerms a = loss(0.0, {}, p), b = loss(1.0, {0.002, 0.008}, p);
+  EXPECT_NEAR(a.visibility.item<double>(), b.visibility.item<double>(), 1e-7);
+  EXPECT_NEAR(a.semantic.item<double>(), b.semantic.item<double>(), 1e-7);
+  // The rotation term is weighted the same way: class 1's points tilted (its axis moves).
+  NetOutput q = perfect(t, 2);
+  const Mat3 Rz = Eigen::AngleAxisd(0.3, Vec3::UnitX()).toRotationMatrix();
+  torch::Tensor r = torch::empty({3, 3});
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) r[i][j] = static_cast<float>(Rz(i, j));
+  q.rotations.index_put_({0, torch::indexing::Slice(n0, n)}, r);
+  const double rot0 = loss(0.0, {}, q).rotation.item<double>();
+  ASSERT_GT(rot0, 0.0);
+  EXPECT_NEAR(loss(1.0, {0.002, 0.008}, q).rotation.item<double>(), rot0 * 0.4, 1e-4 * rot0);
+  // Bad: β out of range, sizes missing, of the wrong count or not positive.
+  EXPECT_THROW(loss(1.5, {0.002, 0.008}, p), Error);
+  EXPECT_THROW(loss(std::nan(""), {0.002, 0.008}, p), Error);
+  EXPECT_THROW(loss(1.0, {}, p), Error);
+  EXPECT_THROW(loss(1.0, {0.002}, p), Error);
+  EXPECT_THROW(loss(1.0, {0.002, 0.0}, p), Error);
+  EXPECT_THROW(loss(1.0, {0.002, std::nan("")}, p), Error);
+}
+
 TEST(Loss, BadArgumentsThrow) {
   std::mt19937_64 rng(5);
   const LossTargets t = random_targets(2, rng);

@@ -119,11 +119,34 @@ LossTerms compute_loss(const NetOutput& pred, const LossTargets& target,
   }
   const torch::Tensor w = vis * valid;
   const torch::Tensor wsum = w.sum().clamp_min(1e-12);
+  // The pose terms' weights: w, or w × (s̄ / s_k)^β (size normalisation,
+  // LossOptions::size_norm) scaled so that their sum stays Σ w.
+  torch::Tensor wp = w;
+  PPRNET_CHECK(std::isfinite(o.size_norm) && o.size_norm >= 0 && o.size_norm <= 1,
+               "loss: size normalisation must be in [0, 1], got {}", o.size_norm);
+  if (nc > 1 && o.size_norm > 0) {
+    PPRNET_CHECK(o.class_sizes.size() == static_cast<size_t>(nc),
+                 "loss: size normalisation needs {} class sizes, got {}", nc,
+                 o.class_sizes.size());
+    double log_mean = 0;
+    for (size_t k = 0; k < o.class_sizes.size(); ++k) {
+      PPRNET_CHECK(std::isfinite(o.class_sizes[k]) && o.class_sizes[k] > 0,
+                   "loss: the size of class {} must be > 0 metres, got {}", k, o.class_sizes[k]);
+      log_mean += std::log(o.class_sizes[k]) / double(nc);
+    }
+    std::vector<double> m(o.class_sizes.size());
+    for (size_t k = 0; k < m.size(); ++k)
+      m[k] = std::pow(std::exp(log_mean) / o.class_sizes[k], o.size_norm);
+    const torch::Tensor mult = torch::tensor(m, torch::TensorOptions().dtype(torch::kDouble))
+                                   .to(pred.centres.device(), dtype);
+    wp = w * mult.index_select(0, cls.clamp_min(0));
+    wp = wp * (wsum / wp.sum().clamp_min(1e-12));
+  }
 
   LossTerms L;
   const torch::Tensor tdist =
       (pred.centres - target.centres.to(dtype)).abs().sum(-1).reshape({M});  // metres
-  L.translation = (tdist * w).sum() / wsum * o.translation_weight;
+  L.translation = (tdist * wp).sum() / wsum * o.translation_weight;
 
   const torch::Tensor Rp = pred.rotations.reshape({M, 3, 3});
   const torch::Tensor Rg = target.rotations.reshape({M, 3, 3});
@@ -137,7 +160,7 @@ LossTerms compute_loss(const NetOutput& pred, const LossTargets& target,
     if (idx.defined() && idx.numel() == 0) continue;
     const torch::Tensor rp = idx.defined() ? Rp.index_select(0, idx) : Rp;
     const torch::Tensor rg = idx.defined() ? Rg.index_select(0, idx) : Rg;
-    const torch::Tensor wk = idx.defined() ? w.index_select(0, idx) : w;
+    const torch::Tensor wk = idx.defined() ? wp.index_select(0, idx) : wp;
     const torch::Tensor d =
         rotation_distance(rp, rg, classes[size_t(k)], o.rotation_norm, o.frobenius_eps);
     rot_sum = rot_sum + (d * wk).sum();

@@ -57,6 +57,21 @@ struct LossOptions {
   /// the same start: no gain (validation AP 0.337 at α = 0, 0.328 at α = 1;
   /// docs/training.md), hence the default 0.
   double class_balance = 0.0;
+  /// Size normalisation β ∈ [0, 1] (our addition; 0 = the paper): each
+  /// point's weight in the pose terms (translation, rotation) is multiplied
+  /// by (s̄ / s_k)^β, s_k its class's size (`class_sizes`: the protocol's pass
+  /// threshold, 0.1 × diameter) and s̄ the geometric mean of the sizes,
+  /// scaled so that the pose weights keep their sum (the terms keep their
+  /// scale; the semantic and confidence terms are unchanged). Both
+  /// pose terms are metres (the rotation term through Λ), while the
+  /// protocol's threshold is relative to each class's diameter: in the
+  /// three-part bin a 3 mm centre error passes for the brick (9.9 mm) and
+  /// fails for the hex nut (2.4 mm). β = 1 weighs each class's errors in
+  /// units of its own threshold. Without effect for one class.
+  double size_norm = 0.0;
+  /// Per class, metres (> 0); needed when size_norm > 0 and there are
+  /// several classes.
+  std::vector<double> class_sizes;
   RotationNorm rotation_norm = RotationNorm::L1;
   /// The confidence term (used only when the network has a confidence head):
   /// its weight and the floors τ_t (metres) and τ_R of its labels. The

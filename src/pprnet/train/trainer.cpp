@@ -365,6 +365,15 @@ TrainReport train(const TrainOptions& o) {
   lo.visibility_weight = o.w_visibility;
   lo.semantic_weight = o.w_semantic;
   lo.class_balance = o.class_balance;
+  lo.size_norm = o.size_norm;
+  for (int c = 0; c < train_set.num_classes(); ++c) {
+    const double s = train_set.poseutils()[c].distance_threshold;
+    PPRNET_CHECK(o.size_norm == 0 || (std::isfinite(s) && s > 0),
+                 "--size-norm: class '{}' of {} has no pass threshold (poseutils "
+                 "distance_threshold {})",
+                 train_set.class_names()[c], o.data_dir, s);
+    lo.class_sizes.push_back(s);
+  }
   lo.confidence_weight = o.w_confidence;
 
   torch::manual_seed(o.seed);
@@ -421,7 +430,7 @@ TrainReport train(const TrainOptions& o) {
     json opts_json = {{"data", o.data_dir}, {"val", o.val_dir}, {"preset", cfg.preset},
                       {"epochs", o.epochs}, {"batch", o.batch}, {"lr", o.lr},
                       {"world_size", W}, {"seed", o.seed}, {"config", model::to_json(cfg)},
-                      {"class_balance", o.class_balance},
+                      {"class_balance", o.class_balance}, {"size_norm", o.size_norm},
                       {"scenes", n}, {"steps_per_epoch", steps_per_epoch}};
     io::write_json_file((run / "options.json").string(), opts_json);
   }

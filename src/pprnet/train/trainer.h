@@ -105,6 +105,9 @@ struct TrainOptions {
   double w_confidence = 1;
   /// Class balance α (model::LossOptions::class_balance): 0 = the paper.
   double class_balance = 0;
+  /// Size normalisation β (model::LossOptions::size_norm): 0 = the paper;
+  /// the class sizes are the dataset's pass thresholds (poseutils).
+  double size_norm = 0;
   DistributedOptions distributed;
   /// Test seam: called after each optimiser step with the global step;
   /// throwing from it stops training at once, as a kill would (no checkpoint).
