@@ -644,7 +644,12 @@ void Fit::stage_tune() {
   // the cluster size above hardly matters, and crowded heaps of a small part
   // (the washer: 8.5 mm bins, 2-3 mm vote spread split over several bins)
   // lose whole instances to it (docs/inference.md, "Seeding").
-  tune_one("tune_bin_freq", "min_bin_freq", {10, 5}, "seeding");
+  // Every point voting (visibility 0): below the grid's lowest threshold; a
+  // small part's points (the mixed bin's hex nut) are predicted less
+  // visible than their part is, and a threshold drops most of them
+  // (models/mixed_bin/README.md). Before the seeding, which it changes.
+  tune_one("tune_visibility_zero", "visibility_threshold", {0.0}, "every point");
+  tune_one("tune_bin_freq", "min_bin_freq", {10, 5, 3}, "seeding");
   if (a_.confidence_head) {
     // With the PPR-Net++ head: the fraction of each instance's most
     // confident votes that make its pose (its best value depends on the
@@ -784,8 +789,8 @@ void Fit::stage_card() {
   md += fmt::format(
       "\n## Inference settings (chosen on validation, `inference.json`)\n\n"
       "`{}` (validation AP {:.3f}; grid of visibility 0.1/0.2/0.35 × cluster size 10/20/40 × "
-      "score agreement/visibility, then the seeding threshold 20/10/5 per pass at the best "
-      "point{}).\n",
+      "score agreement/visibility, then every point voting (visibility 0), then the seeding "
+      "threshold 20/10/5/3 per pass at the best point{}).\n",
       fmt::join(flags_of(settings_of(inf)), " "), inf["val_ap"].get<double>(),
       inf.contains("confidence_select")
           ? ", then the confidence head's vote fraction 1/0.5/0.25/0.1"
