@@ -644,10 +644,10 @@ void Fit::stage_tune() {
   // the cluster size above hardly matters, and crowded heaps of a small part
   // (the washer: 8.5 mm bins, 2-3 mm vote spread split over several bins)
   // lose whole instances to it (docs/inference.md, "Seeding").
-  // Every point voting (visibility 0): below the grid's lowest threshold; a
-  // small part's points (the mixed bin's hex nut) are predicted less
-  // visible than their part is, and a threshold drops most of them
-  // (models/mixed_bin/README.md). Before the seeding, which it changes.
+  // Every point voting (visibility 0): below the grid's lowest threshold;
+  // many of a small part's points are predicted below it (the mixed bin's
+  // hex nut: 13 nut detections on validation at 0.1 and 40 members, 262 at 0
+  // and 3; models/mixed_bin/README.md). Before the seeding, which it changes.
   tune_one("tune_visibility_zero", "visibility_threshold", {0.0}, "every point");
   tune_one("tune_bin_freq", "min_bin_freq", {10, 5, 3}, "seeding");
   if (a_.confidence_head) {
