@@ -220,21 +220,35 @@ TEST(Loss, BackgroundPointsAndEmptyScenesAreHandled) {
   EXPECT_NEAR(L.semantic.item<double>(), 0.0, 1e-12);
 }
 
+/// n points of one scene, all visible: the first n0 of class 0, each 1 cm
+/// off on x; the rest class 1, exact. Two classes (finite, revolution).
+struct TwoClassCase {
+  LossTargets t;
+  NetOutput p;
+  std::vector<ClassSymmetry> classes;
+};
+TwoClassCase two_classes_first_off(int64_t n, int64_t n0) {
+  TwoClassCase c;
+  c.t.centres = torch::zeros({1, n, 3});
+  c.t.rotations = torch::eye(3).expand({1, n, 3, 3}).clone();
+  c.t.visibility = torch::ones({1, n});
+  c.t.class_ids = torch::ones({1, n}, torch::kLong);
+  c.t.class_ids.index_put_({0, torch::indexing::Slice(0, n0)}, 0);
+  c.p = perfect(c.t, 2);
+  c.p.centres.index_put_({0, torch::indexing::Slice(0, n0), 0}, 0.01f);
+  c.classes = {finite({Mat3::Identity()}, Vec3(0.02, 0.03, 0.04)), revolution(0.03, false)};
+  return c;
+}
+
 TEST(Loss, ClassBalanceWeighsEachClassByItsShareOfThePoints) {
   // 10 points of class 0 (each 1 cm off on x), 90 of class 1 (exact): the
   // translation term is 200·Σ w·d / Σ w, and the balance multiplies the
   // points' weights by (mean count / own count)^α, renormalised to mean 1.
   const int64_t n = 100, n0 = 10;
-  LossTargets t;
-  t.centres = torch::zeros({1, n, 3});
-  t.rotations = torch::eye(3).expand({1, n, 3, 3}).clone();
-  t.visibility = torch::ones({1, n});
-  t.class_ids = torch::ones({1, n}, torch::kLong);
-  t.class_ids.index_put_({0, torch::indexing::Slice(0, n0)}, 0);
-  NetOutput p = perfect(t, 2);
-  p.centres.index_put_({0, torch::indexing::Slice(0, n0), 0}, 0.01f);
-  const std::vector<ClassSymmetry> classes{finite({Mat3::Identity()}, Vec3(0.02, 0.03, 0.04)),
-                                           revolution(0.03, false)};
+  TwoClassCase tc = two_classes_first_off(n, n0);
+  const LossTargets& t = tc.t;
+  const NetOutput& p = tc.p;
+  const std::vector<ClassSymmetry>& classes = tc.classes;
   auto translation = [&](double alpha, const LossTargets& tt) {
     LossOptions o;
     o.class_balance = alpha;
@@ -267,16 +281,10 @@ TEST(Loss, SizeNormWeighsEachClasssPoseErrorsByItsThreshold) {
   // (8 mm) exact. Geometric mean 4 mm: multipliers (4/2)^β and (4/8)^β,
   // scaled so that the weights keep their sum.
   const int64_t n = 100, n0 = 50;
-  LossTargets t;
-  t.centres = torch::zeros({1, n, 3});
-  t.rotations = torch::eye(3).expand({1, n, 3, 3}).clone();
-  t.visibility = torch::ones({1, n});
-  t.class_ids = torch::ones({1, n}, torch::kLong);
-  t.class_ids.index_put_({0, torch::indexing::Slice(0, n0)}, 0);
-  NetOutput p = perfect(t, 2);
-  p.centres.index_put_({0, torch::indexing::Slice(0, n0), 0}, 0.01f);
-  const std::vector<ClassSymmetry> classes{finite({Mat3::Identity()}, Vec3(0.02, 0.03, 0.04)),
-                                           revolution(0.03, false)};
+  TwoClassCase tc = two_classes_first_off(n, n0);
+  const LossTargets& t = tc.t;
+  const NetOutput& p = tc.p;
+  const std::vector<ClassSymmetry>& classes = tc.classes;
   auto loss = [&](double beta, std::vector<double> sizes, const NetOutput& pp) {
     LossOptions o;
     o.size_norm = beta;
