@@ -192,6 +192,57 @@ TEST_F(InferTest, CachedIcpModelAndPickShapeGiveTheSameDetections) {
   EXPECT_GT(refined, 0) << "ICP never ran to acceptance: the comparison would be empty";
 }
 
+// Every vote's rotation tipped by a quarter turn about the object's x axis
+// (the place right, the part on its side): one ICP start cannot undo it,
+// seven starts with the cost rule do. Scored by the Siléane protocol.
+TEST_F(InferTest, IcpStartsUndoAQuarterTurn) {
+  const data::SileaneDataset ds(data_);
+  const auto classes = dataset_classes();
+  const Mat3 turn = axis_angle(Vec3::UnitX(), 0.5 * M_PI);
+  auto ap_with = [&](int starts, IcpAccept accept, int* refined) {
+    PredictOptions o;
+    o.bandwidth = 0.005;
+    o.min_bin_freq = 5;
+    o.min_members = 5;
+    o.icp = true;
+    o.icp_starts = starts;
+    o.icp_accept = accept;
+    const fs::path results = root_ / ("tipped_" + std::to_string(starts));
+    fs::create_directories(results);
+    *refined = 0;
+    for (const auto& name : ds.scene_names()) {
+      PerfectScene s = perfect_scene(ds, name);
+      for (size_t p = 0; p < s.sample.num_points(); ++p) {
+        float* r = s.sample.rotation.data() + 9 * p;  // row-major R, object -> camera
+        Mat3 R;
+        for (int i = 0; i < 3; ++i)
+          for (int j = 0; j < 3; ++j) R(i, j) = r[3 * i + j];
+        const Mat3 T = R * turn;
+        for (int i = 0; i < 3; ++i)
+          for (int j = 0; j < 3; ++j) r[3 * i + j] = static_cast<float>(T(i, j));
+      }
+      const PredictResult res = detect_instances(s.view(), classes, ds.camera(), o);
+      for (const auto& d : res.detections) *refined += d.refined ? 1 : 0;
+      io::write_results((results / (name + ".json")).string(), to_result_entries(res));
+    }
+    return eval::evaluate(eval::load_scenes(data_ + "/gt", results.string()), ds.poseutils(0)).ap;
+  };
+  int r1 = 0, r7 = 0;
+  const double one = ap_with(1, IcpAccept::kInliers, &r1);
+  const double seven = ap_with(7, IcpAccept::kCost, &r7);
+  EXPECT_LT(one, 0.5) << "the tipped poses should fail the protocol (else the test tests nothing)";
+  EXPECT_GT(seven, 0.9);
+  EXPECT_GT(r7, 0);
+  PredictOptions bad;
+  bad.icp_starts = 8;
+  EXPECT_THROW(bad.validate(), Error);
+  bad.icp_starts = 0;
+  EXPECT_THROW(bad.validate(), Error);
+  bad = PredictOptions();
+  bad.icp_start_margin = -0.1;
+  EXPECT_THROW(bad.validate(), Error);
+}
+
 // detect_instances splits cluster::cluster_instances in two timed halves:
 // both must give the same instances, on noisy votes of several instances.
 TEST_F(InferTest, SameInstancesAsClusterInstances) {

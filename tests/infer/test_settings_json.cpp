@@ -32,7 +32,8 @@ void write(const fs::path& p, const std::string& text) { std::ofstream(p) << tex
 TEST(SettingsJson, EveryKeySetsItsField) {
   const json j = {{"visibility_threshold", 0.35}, {"min_members", 7},  {"min_bin_freq", 5},
                   {"bandwidth", 0.012},           {"passes", 3},       {"score", "visibility"},
-                  {"confidence_select", 0.25},    {"min_confidence", 0.1}, {"icp", true}};
+                  {"confidence_select", 0.25},    {"min_confidence", 0.1}, {"icp", true},
+                  {"icp_starts", 5},              {"icp_accept", "cost"}};
   ASSERT_EQ(j.size(), pprnet::infer::settings_keys().size()) << "a key without a test";
   std::vector<std::string> applied;
   const PredictOptions o = pprnet::infer::apply_options_json(j, PredictOptions(), "t", {}, {}, &applied);
@@ -45,6 +46,8 @@ TEST(SettingsJson, EveryKeySetsItsField) {
   EXPECT_DOUBLE_EQ(o.confidence_fraction, 0.25);
   EXPECT_FLOAT_EQ(o.min_confidence, 0.1f);
   EXPECT_TRUE(o.icp);
+  EXPECT_EQ(o.icp_starts, 5);
+  EXPECT_EQ(o.icp_accept, pprnet::infer::IcpAccept::kCost);
   EXPECT_EQ(applied, pprnet::infer::settings_keys());
   EXPECT_EQ(pprnet::infer::settings_as_flags({"min_bin_freq", "score"}, o),
             "--min-bin-freq 5 --score visibility");
@@ -66,6 +69,8 @@ TEST(SettingsJson, ToJsonRoundTripsEveryKey) {
     o.confidence_fraction = std::uniform_int_distribution<int>(1, 100)(rng) / 100.0;
     o.min_confidence = std::uniform_int_distribution<int>(0, 100)(rng) / 100.0f;
     o.icp = trial % 2 == 1;
+    o.icp_starts = std::uniform_int_distribution<int>(1, pprnet::infer::kMaxIcpStarts)(rng);
+    o.icp_accept = trial % 3 == 0 ? pprnet::infer::IcpAccept::kCost : pprnet::infer::IcpAccept::kInliers;
     const json j = pprnet::infer::settings_to_json(o);
     ASSERT_EQ(j.size(), pprnet::infer::settings_keys().size());
     const PredictOptions b = pprnet::infer::apply_options_json(j, PredictOptions(), "t");
@@ -78,6 +83,8 @@ TEST(SettingsJson, ToJsonRoundTripsEveryKey) {
     EXPECT_EQ(b.confidence_fraction, o.confidence_fraction);
     EXPECT_EQ(b.min_confidence, o.min_confidence);
     EXPECT_EQ(b.icp, o.icp);
+    EXPECT_EQ(b.icp_starts, o.icp_starts);
+    EXPECT_EQ(b.icp_accept, o.icp_accept);
   }
   PredictOptions o;
   o.visibility_threshold = 0.35f;
@@ -110,6 +117,9 @@ TEST(SettingsJson, BadValuesAreOneErrorNamingSourceAndKey) {
       {{{"min_confidence", 2}}, "min_confidence 2"},
       {{{"visibility_threshold", "high"}}, "visibility_threshold \"high\""},
       {{{"icp", 1}}, "icp 1"},
+      {{{"icp_starts", 0}}, "icp_starts 0 is not an integer in [1, 7]"},
+      {{{"icp_starts", 8}}, "icp_starts 8"},
+      {{{"icp_accept", "best"}}, "icp_accept \"best\" is not one of"},
       {{{"min_bin_frequency", 5}}, "unknown option \"min_bin_frequency\""},
   };
   for (const auto& [j, msg] : cases)

@@ -255,3 +255,58 @@ TEST(Icp, RefinePosesOnOneCloud) {
   thin.max_points = -1;
   EXPECT_THROW(pr::refine_poses(model(), xyz, {a.init}, thin), pprnet::Error);
 }
+
+// The truncated cost ranks two poses that the inlier count cannot tell
+// apart: a small offset keeps every point within the inlier distance.
+TEST(Icp, TruncatedCostRanksPosesTheInlierCountTies) {
+  const Case c = make_case(41, 0.0, 0.0, false);
+  pr::IcpOptions o;
+  o.max_iterations = 0;       // measure the given pose only
+  o.inlier_distance = 0.005;  // generous: a 1 mm shift stays inside it
+  Pose off = c.truth;
+  off.t += Vec3(0.0007, -0.0007, 0.0);
+  const auto exact = pr::refine_pose(model(), c.scene, c.truth, o);
+  const auto shifted = pr::refine_pose(model(), c.scene, off, o);
+  EXPECT_NEAR(static_cast<double>(exact.num_inliers), static_cast<double>(shifted.num_inliers),
+              0.01 * static_cast<double>(exact.num_inliers));
+  EXPECT_LT(exact.cost, shifted.cost);
+  for (const auto& r : {exact, shifted}) {
+    EXPECT_GE(r.cost, 0.0);
+    EXPECT_LE(r.cost, 1.0);
+    EXPECT_DOUBLE_EQ(r.cost, r.initial_cost);  // no iteration: the same pose measured twice
+  }
+  // No pairs at all (the pose 1 m away): every point costs 1.
+  Pose far = c.truth;
+  far.t += Vec3(1.0, 0, 0);
+  EXPECT_DOUBLE_EQ(pr::refine_pose(model(), c.scene, far, o).initial_cost, 1.0);
+}
+
+// A pose tipped by a quarter turn is beyond one ICP's reach; the turned
+// starts put one start near the truth, and the lowest-cost result wins.
+TEST(Icp, MultistartRecoversAQuarterTurn) {
+  int one_good = 0, multi_good = 0;
+  const int trials = 6;
+  for (int k = 0; k < trials; ++k) {
+    Case c = make_case(200 + k, 0.002, 3 * kDeg, false);
+    const Mat3 turn = pr::icp_start_turns()[static_cast<size_t>(k % 4)];  // ±90° about x or y
+    Pose start = c.init;
+    start.R = c.init.R * turn.transpose();  // undone by start k % 4 + 1
+    const auto one = pr::refine_poses_multistart(model(), c.scene, {start}, pr::IcpOptions{}, 1);
+    const auto all = pr::refine_poses_multistart(model(), c.scene, {start}, pr::IcpOptions{},
+                                                 pr::kMaxIcpStarts);
+    ASSERT_EQ(all.size(), 1u);
+    one_good += rot_err(one[0].pose.R, c.truth.R) < 2 * kDeg;
+    multi_good += rot_err(all[0].pose.R, c.truth.R) < 1 * kDeg &&
+                  (all[0].pose.t - c.truth.t).norm() < 0.001;
+    EXPECT_LE(all[0].cost, one[0].cost + 1e-12) << "trial " << k;
+    // initial_* describe the given pose, not the winning start.
+    EXPECT_DOUBLE_EQ(all[0].initial_cost, one[0].initial_cost);
+    EXPECT_EQ(all[0].initial_num_inliers, one[0].initial_num_inliers);
+  }
+  EXPECT_EQ(multi_good, trials);
+  EXPECT_LE(one_good, 1);
+  const Case c = make_case(1, 0, 0, false);
+  EXPECT_THROW(pr::refine_poses_multistart(model(), c.scene, {c.truth}, {}, 0), pprnet::Error);
+  EXPECT_THROW(pr::refine_poses_multistart(model(), c.scene, {c.truth}, {}, 8), pprnet::Error);
+  EXPECT_EQ(pr::icp_start_turns().size() + 1, static_cast<size_t>(pr::kMaxIcpStarts));
+}

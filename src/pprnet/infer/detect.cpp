@@ -53,6 +53,14 @@ ClassInfo ClassInfo::make(std::string name, const PoseUtils& pu, TriangleMesh me
   return c;
 }
 
+const char* to_string(IcpAccept a) { return a == IcpAccept::kCost ? "cost" : "inliers"; }
+
+std::optional<IcpAccept> find_icp_accept(const std::string& name) {
+  if (name == "inliers") return IcpAccept::kInliers;
+  if (name == "cost") return IcpAccept::kCost;
+  return std::nullopt;
+}
+
 void PredictOptions::validate() const {
   PPRNET_CHECK(std::isfinite(visibility_threshold),
                "PredictOptions.visibility_threshold {} is not finite", visibility_threshold);
@@ -66,6 +74,16 @@ void PredictOptions::validate() const {
   PPRNET_CHECK(num_points >= 0, "PredictOptions.num_points must be >= 0, got {}", num_points);
   PPRNET_CHECK(network_passes >= 1 && network_passes <= 64,
                "PredictOptions.network_passes must be in [1, 64], got {}", network_passes);
+  PPRNET_CHECK(icp_starts >= 1 && icp_starts <= kMaxIcpStarts,
+               "PredictOptions.icp_starts must be in [1, {}], got {}", kMaxIcpStarts, icp_starts);
+  PPRNET_CHECK(icp_options.inlier_distance > 0 && icp_options.min_correspondence_distance > 0 &&
+                   icp_options.min_correspondence_distance <= icp_options.max_correspondence_distance,
+               "PredictOptions.icp_options: need inlier distance > 0 and 0 < minimum gate <= "
+               "maximum gate, got {} / {} / {} m",
+               icp_options.inlier_distance, icp_options.min_correspondence_distance,
+               icp_options.max_correspondence_distance);
+  PPRNET_CHECK(icp_start_margin >= 0 && icp_start_margin <= 1,
+               "PredictOptions.icp_start_margin must be in [0, 1], got {}", icp_start_margin);
   PPRNET_CHECK(icp_min_fitness >= 0 && icp_min_fitness <= 1,
                "PredictOptions.icp_min_fitness must be in [0, 1], got {}", icp_min_fitness);
   PPRNET_CHECK(rotation_trim > 0 && rotation_trim <= 1,
@@ -161,7 +179,8 @@ void refine_detections(std::vector<Detection>& dets, const std::vector<ClassInfo
     const registration::IcpModel& model = built ? *built : *classes[c].icp_model;
     registration::IcpOptions io = o.icp_options;
     io.camera_position = Vec3::Zero();  // camera frame
-    const auto rs = registration::refine_poses(model, scene, init, io);
+    const auto rs = registration::refine_poses_multistart(model, scene, init, io, o.icp_starts,
+                                                               o.icp_start_margin);
     for (size_t k = 0; k < which.size(); ++k) {
       Detection& d = dets[which[k]];
       d.icp_fitness = rs[k].fitness;
@@ -170,7 +189,9 @@ void refine_detections(std::vector<Detection>& dets, const std::vector<ClassInfo
       // pose: on thin stacked parts (washers) ICP can slide onto the
       // neighbour below, which fits worse than where it started ...
       bool keep = rs[k].fitness >= o.icp_min_fitness &&
-                  rs[k].num_inliers >= rs[k].initial_num_inliers;
+                  (o.icp_accept == IcpAccept::kCost
+                       ? rs[k].cost <= rs[k].initial_cost
+                       : rs[k].num_inliers >= rs[k].initial_num_inliers);
       // ... or onto a coplanar neighbour, which fits as well; then part of
       // the moved part hangs where the camera saw through (its hole, past
       // its rim).

@@ -51,6 +51,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -85,6 +86,14 @@ struct ClassInfo {
 /// Revolution → revolution about z (flip = rotoreflection). Λ for the
 /// finite-group average (identity for a revolution).
 cluster::ClassSymmetry class_symmetry_from_poseutils(const PoseUtils& pu);
+
+/// PredictOptions::icp_accept.
+enum class IcpAccept { kInliers, kCost };
+const char* to_string(IcpAccept a);
+/// "inliers" / "cost"; nullopt for another name.
+std::optional<IcpAccept> find_icp_accept(const std::string& name);
+/// PredictOptions::icp_starts' largest value.
+using registration::kMaxIcpStarts;
 
 struct PredictOptions {
   /// The instance stage's settings; the defaults are cluster::ClusterOptions'
@@ -129,6 +138,22 @@ struct PredictOptions {
   }();
   /// A refined pose replaces the clustered one when its fitness reaches this.
   double icp_min_fitness = 0.3;
+  /// How a refined pose must compare with the clustered one on the same
+  /// cropped points (registration::IcpResult): `inliers` — at least as many
+  /// inliers; `cost` — a truncated least-squares cost no higher (it also
+  /// ranks poses whose points all lie within the inlier distance, which a
+  /// small part a few millimetres off still does).
+  IcpAccept icp_accept = IcpAccept::kInliers;
+  /// ICP starts per detection, 1..kMaxIcpStarts: 1 = the clustered pose;
+  /// more = also the clustered pose turned about its own axes
+  /// (registration::refine_poses_multistart: for a network that has the
+  /// place right but tips a flat part on its side). The lowest-cost result
+  /// is the candidate the acceptance rule compares with the clustered pose.
+  /// Costs about `icp_starts` × the ICP time.
+  int icp_starts = 1;
+  /// A turned start wins only with a cost lower than the clustered pose's
+  /// own refinement by more than this (registration::refine_poses_multistart).
+  double icp_start_margin = 0.0;
   /// Free-space check of refined poses (infer/free_space.h): a refined pose
   /// is also rejected when the fraction of its camera-facing samples that
   /// float more than `icp_free_space_tolerance` metres in front of the

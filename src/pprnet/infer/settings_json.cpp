@@ -106,6 +106,22 @@ const std::vector<Key>& keys() {
        },
        [](const PredictOptions& o) { return o.icp ? std::string("true") : std::string("false"); },
        [](const PredictOptions& o) { return json(o.icp); }},
+      {"icp_starts",
+       [](const json& v, PredictOptions& o) {
+         if (!v.is_number_integer() || v.get<int64_t>() < 1 || v.get<int64_t>() > kMaxIcpStarts)
+           throw std::invalid_argument(fmt::format("is not an integer in [1, {}]", kMaxIcpStarts));
+         o.icp_starts = v.get<int>();
+       },
+       [](const PredictOptions& o) { return fmt::format("{}", o.icp_starts); },
+       [](const PredictOptions& o) { return json(o.icp_starts); }},
+      {"icp_accept",
+       [](const json& v, PredictOptions& o) {
+         const auto a = v.is_string() ? find_icp_accept(v.get<std::string>()) : std::nullopt;
+         if (!a) throw std::invalid_argument("is not one of \"inliers\", \"cost\"");
+         o.icp_accept = *a;
+       },
+       [](const PredictOptions& o) { return std::string(to_string(o.icp_accept)); },
+       [](const PredictOptions& o) { return json(to_string(o.icp_accept)); }},
   };
   return k;
 }

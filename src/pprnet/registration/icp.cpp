@@ -157,6 +157,15 @@ void collect(const IcpModel& model, const PointSet& scene, const Pose& U, double
     if (ok[i]) pairs.push_back(all[i]);
 }
 
+// Mean over the scene points of min(r², τ²) / τ²: an inlier costs its
+// squared residual in units of τ, any other point 1.
+double truncated_cost(const std::vector<Pair>& pairs, size_t n, double tau) {
+  if (n == 0) return 0.0;
+  double s = static_cast<double>(n - pairs.size());
+  for (const Pair& p : pairs) s += std::min(1.0, (p.r * p.r) / (tau * tau));
+  return s / static_cast<double>(n);
+}
+
 }  // namespace
 
 IcpResult refine_pose(const IcpModel& model, const PointSet& scene, const Pose& T0,
@@ -176,6 +185,7 @@ IcpResult refine_pose(const IcpModel& model, const PointSet& scene, const Pose& 
     collect(model, scene, U, o.inlier_distance, slack, o, pairs);
     res.initial_num_inliers = static_cast<int64_t>(pairs.size());
     res.initial_fitness = static_cast<double>(pairs.size()) / static_cast<double>(scene.size());
+    res.initial_cost = truncated_cost(pairs, scene.size(), o.inlier_distance);
   }
   for (int it = 0; it < o.max_iterations && !scene.empty(); ++it) {
     collect(model, scene, U, gate, slack, o, pairs);
@@ -231,6 +241,7 @@ IcpResult refine_pose(const IcpModel& model, const PointSet& scene, const Pose& 
     res.num_inliers = static_cast<int64_t>(pairs.size());
     res.fitness = static_cast<double>(pairs.size()) / static_cast<double>(scene.size());
     res.inlier_rmse = pairs.empty() ? 0.0 : std::sqrt(s / static_cast<double>(pairs.size()));
+    res.cost = truncated_cost(pairs, scene.size(), o.inlier_distance);
   }
   return res;
 }
@@ -261,6 +272,46 @@ std::vector<IcpResult> refine_poses(const IcpModel& model, const PointSet& all,
       },
       "refine_poses: instance");
   return out;
+}
+
+const std::vector<Mat3>& icp_start_turns() {
+  static const std::vector<Mat3> t = {
+      axis_angle(Vec3::UnitX(), 0.5 * M_PI), axis_angle(Vec3::UnitX(), -0.5 * M_PI),
+      axis_angle(Vec3::UnitY(), 0.5 * M_PI), axis_angle(Vec3::UnitY(), -0.5 * M_PI),
+      axis_angle(Vec3::UnitX(), M_PI),       axis_angle(Vec3::UnitY(), M_PI)};
+  return t;
+}
+
+std::vector<IcpResult> refine_poses_multistart(const IcpModel& model, const PointSet& scene,
+                                               const std::vector<Pose>& poses, const IcpOptions& o,
+                                               int starts, double margin, double crop_radius) {
+  PPRNET_CHECK(starts >= 1 && starts <= kMaxIcpStarts,
+               "refine_poses_multistart: starts must be in [1, {}], got {}", kMaxIcpStarts, starts);
+  PPRNET_CHECK(margin >= 0 && margin <= 1, "refine_poses_multistart: margin must be in [0, 1], got {}",
+               margin);
+  std::vector<IcpResult> best = refine_poses(model, scene, poses, o, crop_radius);
+  const size_t extra = static_cast<size_t>(starts - 1);
+  if (extra == 0 || poses.empty()) return best;
+  const auto& turns = icp_start_turns();
+  std::vector<Pose> more;
+  more.reserve(poses.size() * extra);
+  for (const Pose& p : poses)
+    for (size_t j = 0; j < extra; ++j) more.push_back(Pose{p.R * turns[j], p.t});
+  const std::vector<IcpResult> rm = refine_poses(model, scene, more, o, crop_radius);
+  for (size_t k = 0; k < poses.size(); ++k) {
+    const double own = best[k].cost;
+    for (size_t j = 0; j < extra; ++j) {
+      const IcpResult& r = rm[k * extra + j];
+      if (r.cost < own - margin && r.cost < best[k].cost) {
+        IcpResult b = r;
+        b.initial_fitness = best[k].initial_fitness;
+        b.initial_num_inliers = best[k].initial_num_inliers;
+        b.initial_cost = best[k].initial_cost;
+        best[k] = b;
+      }
+    }
+  }
+  return best;
 }
 
 PointSet crop_sphere(const PointSet& scene, const Vec3& centre, double radius) {

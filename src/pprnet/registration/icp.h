@@ -114,6 +114,13 @@ struct IcpResult {
   double final_gate = 0;    ///< gate at the end, metres
   double initial_fitness = 0;       ///< fitness of the initial pose (same measure)
   int64_t initial_num_inliers = 0;  ///< inliers of the initial pose
+  /// Truncated least-squares cost at inlier_distance τ: the mean over the
+  /// scene points of min(r², τ²) / τ² (r the point-to-plane residual of an
+  /// admitted pair; a point with no pair costs 1), in [0, 1]; lower is
+  /// better. Unlike the inlier count it still ranks two poses that both
+  /// keep every point within τ (a small part a millimetre or two off).
+  double cost = 0;
+  double initial_cost = 0;  ///< the same for the initial pose
 };
 
 /// Refines `T_scene_obj` so the model fits `scene` (points, scene frame,
@@ -131,6 +138,28 @@ IcpResult refine_pose(const IcpModel& model, const PointSet& scene,
 std::vector<IcpResult> refine_poses(const IcpModel& model, const PointSet& scene,
                                     const std::vector<Pose>& initial_poses,
                                     const IcpOptions& options = {}, double crop_radius = 0);
+
+/// The largest `starts` refine_poses_multistart takes.
+inline constexpr int kMaxIcpStarts = 7;
+
+/// Rotations (object frame) of the extra starts, in order: +90° and −90°
+/// about x, +90° and −90° about y, 180° about x, 180° about y.
+const std::vector<Mat3>& icp_start_turns();
+
+/// refine_poses from each initial pose and from `starts` − 1 copies of it
+/// turned about its own axes (T.R · icp_start_turns()[j], same translation,
+/// so every start refines on the same crop); per pose the result of lowest
+/// `cost`, with `initial_*` of the given pose (what an acceptance rule
+/// compares with). For a network that has the place right and a flat part
+/// tipped on its side. A turned start replaces the given pose's own result
+/// only when its cost is lower by more than `margin` (cost units, [0, 1]):
+/// a face seen alone fits a part turned on it about as well. starts = 1:
+/// refine_poses. Throws pprnet::Error for starts outside [1,
+/// kMaxIcpStarts], a margin outside [0, 1], or as refine_poses does.
+std::vector<IcpResult> refine_poses_multistart(const IcpModel& model, const PointSet& scene,
+                                               const std::vector<Pose>& initial_poses,
+                                               const IcpOptions& options, int starts,
+                                               double margin = 0, double crop_radius = 0);
 
 /// The points of `scene` within `radius` of `centre` (non-finite ones
 /// skipped): the neighbourhood an instance is refined against.
