@@ -649,6 +649,12 @@ void Fit::stage_tune() {
   // hex nut: 13 nut detections on validation at 0.1 and 40 members, 262 at 0
   // and 3; models/mixed_bin/README.md). Before the seeding, which it changes.
   tune_one("tune_visibility_zero", "visibility_threshold", {0.0}, "every point");
+  // Sixteen test-time samples instead of four: more of a small or crowded
+  // part's points reach the clustering (validation, session 16: L-bracket
+  // 0.557 -> 0.581, T-pipe 0.798 -> 0.813, washer 0.883 -> 0.888; the
+  // network's time grows fourfold, docs/inference.md). Before the seeding,
+  // whose threshold is per pass.
+  tune_one("tune_passes", "passes", {16}, "passes");
   tune_one("tune_bin_freq", "min_bin_freq", {10, 5, 3}, "seeding");
   if (a_.confidence_head) {
     // With the PPR-Net++ head: the fraction of each instance's most
@@ -789,8 +795,9 @@ void Fit::stage_card() {
   md += fmt::format(
       "\n## Inference settings (chosen on validation, `inference.json`)\n\n"
       "`{}` (validation AP {:.3f}; grid of visibility 0.1/0.2/0.35 × cluster size 10/20/40 × "
-      "score agreement/visibility, then every point voting (visibility 0), then the seeding "
-      "threshold 20/10/5/3 per pass at the best point{}).\n",
+      "score agreement/visibility, then every point voting (visibility 0), then 16 test-time "
+      "passes instead of 4, then the seeding threshold 20/10/5/3 per pass at the best "
+      "point{}).\n",
       fmt::join(flags_of(settings_of(inf)), " "), inf["val_ap"].get<double>(),
       inf.contains("confidence_select")
           ? ", then the confidence head's vote fraction 1/0.5/0.25/0.1"

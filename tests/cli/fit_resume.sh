@@ -54,12 +54,12 @@ grep -q 'rotation output `6d`' "$T/model/README.md" || fail "the card does not n
 grep -q "confidence head" "$T/info" || fail "the model has no confidence head: $(cat "$T/info")"
 grep -Eq '"confidence_select": (1|0\.5|0\.25|0\.1)' "$T/model/inference.json" || fail "no confidence_select in inference.json: $(cat "$T/model/inference.json")"
 grep -q "confidence head" "$T/model/README.md" || fail "the card does not name the confidence head"
-# Every point voting and the seeding threshold were tuned (one and three points
+# Every point voting, 16 passes and the seeding threshold were tuned (one, one and three points
 # beside the grid's best) and the card spells the chosen settings as the flags
 # predict takes.
-python3 -c "import json,sys; t=json.load(open(sys.argv[1]))['tune_bin_freq']; assert sorted(g['min_bin_freq'] for g in t) == [3, 5, 10], t; z=json.load(open(sys.argv[1]))['tune_visibility_zero']; assert [g['visibility_threshold'] for g in z] == [0.0], z" \
+python3 -c "import json,sys; t=json.load(open(sys.argv[1]))['tune_bin_freq']; assert sorted(g['min_bin_freq'] for g in t) == [3, 5, 10], t; z=json.load(open(sys.argv[1]))['tune_visibility_zero']; assert [g['visibility_threshold'] for g in z] == [0.0], z; p=json.load(open(sys.argv[1]))['tune_passes']; assert [g['passes'] for g in p] == [16], p" \
   "$T/model/fit.json" || fail "no seeding threshold tuned: $(grep -o '"tune_bin_freq[^]]*' "$T/model/fit.json")"
-grep -q 'every point voting (visibility 0), then the seeding threshold 20/10/5/3' "$T/model/README.md" || fail "the card does not name the seeding grid"
+grep -q 'every point voting (visibility 0), then 16 test-time passes instead of 4, then the seeding threshold 20/10/5/3' "$T/model/README.md" || fail "the card does not name the seeding grid"
 grep -Eq -- '`--visibility-threshold [0-9.]+ --min-members [0-9]+( --min-bin-freq (3|5|10))? --score [a-z]+ --confidence-select' "$T/model/README.md" \
   || fail "the card does not spell the chosen settings: $(grep -A2 'Inference settings' "$T/model/README.md")"
 
