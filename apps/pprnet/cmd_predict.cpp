@@ -152,6 +152,10 @@ void setup(CLI::App& root) {
                   "Metres: the ICP correspondence gate starts here (pairs farther apart are ignored)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  cmd->add_option("--icp-min-gate", c->opt.icp_options.min_correspondence_distance,
+                  "Metres: the ICP correspondence gate never shrinks below this")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   cmd->add_option("--icp-starts", c->opt.icp_starts,
                   "ICP starts per detection (1-7: also the pose turned about its own axes)")
       ->check(CLI::Range(1, pprnet::infer::kMaxIcpStarts))
@@ -160,18 +164,13 @@ void setup(CLI::App& root) {
                   "A turned ICP start must lower the cost by more than this (0-1)")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
-  cmd->add_option("--icp-min-gate", c->opt.icp_options.min_correspondence_distance,
-                  "Metres: the ICP correspondence gate never shrinks below this")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  cmd->add_option("--icp-accept", c->opt.icp_accept,
-                  "A refined pose must have as many inliers as the clustered one (inliers) "
-                  "or no higher truncated cost (cost)")
-      ->transform(CLI::CheckedTransformer(
-          std::map<std::string, pprnet::infer::IcpAccept>{
-              {"inliers", pprnet::infer::IcpAccept::kInliers},
-              {"cost", pprnet::infer::IcpAccept::kCost}},
-          CLI::ignore_case));
+  cmd->add_option_function<std::string>(
+         "--icp-accept",
+         [c](const std::string& v) { c->opt.icp_accept = *pprnet::infer::find_icp_accept(v); },
+         "A refined pose must have as many inliers as the clustered one (inliers) or no "
+         "higher truncated cost (cost)")
+      ->check(CLI::IsMember(pprnet::infer::icp_accept_names()))
+      ->default_str(pprnet::infer::to_string(pprnet::infer::PredictOptions().icp_accept));
   cmd->add_flag("--no-pick-order", c->no_pick, "Skip the pick-order planning");
   cmd->add_option("--seg", c->seg,
                   "Ground-truth segmentation PNG (ORACLE, ablations): keep pixels with id > 0");

@@ -69,6 +69,16 @@ class InferTest : public ::testing::Test {
     return o;
   }
 
+  // Options for perfect (or slightly noisy) votes: they coincide, and no two
+  // part centres are 5 mm apart.
+  static PredictOptions perfect_votes() {
+    PredictOptions o;
+    o.bandwidth = 0.005;
+    o.min_bin_freq = 5;
+    o.min_members = 5;
+    return o;
+  }
+
   static fs::path root_;
   static std::string data_, model_;
 };
@@ -110,10 +120,7 @@ PerfectScene perfect_scene(const data::SileaneDataset& ds, const std::string& na
 TEST_F(InferTest, PerfectPredictionsGiveTheGroundTruthAndApOne) {
   const data::SileaneDataset ds(data_);
   const auto classes = dataset_classes();
-  PredictOptions o;
-  o.bandwidth = 0.005;  // perfect votes coincide; no two part centres are this close
-  o.min_bin_freq = 5;
-  o.min_members = 5;
+  const PredictOptions o = perfect_votes();
   const fs::path results = root_ / "perfect_results";
   fs::create_directories(results);
   int found = 0;
@@ -161,10 +168,7 @@ TEST_F(InferTest, CachedIcpModelAndPickShapeGiveTheSameDetections) {
     c.icp_model.reset();
     c.pick_shape.reset();
   }
-  PredictOptions o;
-  o.bandwidth = 0.005;
-  o.min_bin_freq = 5;
-  o.min_members = 5;
+  PredictOptions o = perfect_votes();
   o.icp = true;
   o.pick_order = true;
   const std::string name = ds.scene_names().front();
@@ -199,17 +203,15 @@ TEST_F(InferTest, IcpStartsUndoAQuarterTurn) {
   const data::SileaneDataset ds(data_);
   const auto classes = dataset_classes();
   const Mat3 turn = axis_angle(Vec3::UnitX(), 0.5 * M_PI);
-  auto ap_with = [&](int starts, IcpAccept accept, int* refined) {
-    PredictOptions o;
-    o.bandwidth = 0.005;
-    o.min_bin_freq = 5;
-    o.min_members = 5;
+  int refined = 0;  // by the last ap_with
+  auto ap_with = [&](int starts, IcpAccept accept) {
+    PredictOptions o = perfect_votes();
     o.icp = true;
     o.icp_starts = starts;
     o.icp_accept = accept;
     const fs::path results = root_ / ("tipped_" + std::to_string(starts));
     fs::create_directories(results);
-    *refined = 0;
+    refined = 0;
     for (const auto& name : ds.scene_names()) {
       PerfectScene s = perfect_scene(ds, name);
       for (size_t p = 0; p < s.sample.num_points(); ++p) {
@@ -222,17 +224,16 @@ TEST_F(InferTest, IcpStartsUndoAQuarterTurn) {
           for (int j = 0; j < 3; ++j) r[3 * i + j] = static_cast<float>(T(i, j));
       }
       const PredictResult res = detect_instances(s.view(), classes, ds.camera(), o);
-      for (const auto& d : res.detections) *refined += d.refined ? 1 : 0;
+      for (const auto& d : res.detections) refined += d.refined ? 1 : 0;
       io::write_results((results / (name + ".json")).string(), to_result_entries(res));
     }
     return eval::evaluate(eval::load_scenes(data_ + "/gt", results.string()), ds.poseutils(0)).ap;
   };
-  int r1 = 0, r7 = 0;
-  const double one = ap_with(1, IcpAccept::kInliers, &r1);
-  const double seven = ap_with(7, IcpAccept::kCost, &r7);
+  const double one = ap_with(1, IcpAccept::kInliers);
+  const double seven = ap_with(7, IcpAccept::kCost);
   EXPECT_LT(one, 0.5) << "the tipped poses should fail the protocol (else the test tests nothing)";
   EXPECT_GT(seven, 0.9);
-  EXPECT_GT(r7, 0);
+  EXPECT_GT(refined, 0);
   PredictOptions bad;
   bad.icp_starts = 8;
   EXPECT_THROW(bad.validate(), Error);

@@ -55,9 +55,15 @@ ClassInfo ClassInfo::make(std::string name, const PoseUtils& pu, TriangleMesh me
 
 const char* to_string(IcpAccept a) { return a == IcpAccept::kCost ? "cost" : "inliers"; }
 
+const std::vector<std::string>& icp_accept_names() {
+  static const std::vector<std::string> n = {to_string(IcpAccept::kInliers),
+                                             to_string(IcpAccept::kCost)};
+  return n;
+}
+
 std::optional<IcpAccept> find_icp_accept(const std::string& name) {
-  if (name == "inliers") return IcpAccept::kInliers;
-  if (name == "cost") return IcpAccept::kCost;
+  for (IcpAccept a : {IcpAccept::kInliers, IcpAccept::kCost})
+    if (name == to_string(a)) return a;
   return std::nullopt;
 }
 

@@ -92,6 +92,8 @@ enum class IcpAccept { kInliers, kCost };
 const char* to_string(IcpAccept a);
 /// "inliers" / "cost"; nullopt for another name.
 std::optional<IcpAccept> find_icp_accept(const std::string& name);
+/// Every IcpAccept's name, in the enum's order.
+const std::vector<std::string>& icp_accept_names();
 /// PredictOptions::icp_starts' largest value.
 using registration::kMaxIcpStarts;
 

@@ -117,7 +117,9 @@ const std::vector<Key>& keys() {
       {"icp_accept",
        [](const json& v, PredictOptions& o) {
          const auto a = v.is_string() ? find_icp_accept(v.get<std::string>()) : std::nullopt;
-         if (!a) throw std::invalid_argument("is not one of \"inliers\", \"cost\"");
+         if (!a)
+           throw std::invalid_argument(
+               fmt::format("is not one of \"{}\"", fmt::join(icp_accept_names(), "\", \"")));
          o.icp_accept = *a;
        },
        [](const PredictOptions& o) { return std::string(to_string(o.icp_accept)); },

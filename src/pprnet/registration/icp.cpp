@@ -246,29 +246,40 @@ IcpResult refine_pose(const IcpModel& model, const PointSet& scene, const Pose& 
   return res;
 }
 
+namespace {
+
+void check_poses(const std::vector<Pose>& poses, const char* where) {
+  for (size_t k = 0; k < poses.size(); ++k)
+    PPRNET_CHECK(is_rotation(poses[k].R, 1e-4) && poses[k].t.allFinite(),
+                 "{}: initial pose {} is not a rigid transform", where, k);
+}
+
+// An instance's neighbourhood: the points within `radius` of `centre`,
+// thinned to at most `max_points` (every k-th, deterministic; 0 = all).
+PointSet instance_crop(const PointSet& all, const Vec3& centre, double radius, int64_t max_points) {
+  PointSet scene = crop_sphere(all, centre, radius);
+  if (max_points <= 0 || static_cast<int64_t>(scene.size()) <= max_points) return scene;
+  const double step = static_cast<double>(scene.size()) / static_cast<double>(max_points);
+  PointSet thin;
+  thin.reserve(static_cast<size_t>(max_points));
+  for (int64_t i = 0; i < max_points; ++i)
+    thin.push_back(scene[static_cast<size_t>(static_cast<double>(i) * step)]);
+  return thin;
+}
+
+}  // namespace
+
 std::vector<IcpResult> refine_poses(const IcpModel& model, const PointSet& all,
                                     const std::vector<Pose>& poses, const IcpOptions& o,
                                     double crop_radius) {
   check_options(o);
-  for (size_t k = 0; k < poses.size(); ++k)
-    PPRNET_CHECK(is_rotation(poses[k].R, 1e-4) && poses[k].t.allFinite(),
-                 "refine_poses: initial pose {} is not a rigid transform", k);
+  check_poses(poses, "refine_poses");
   const double radius = crop_radius > 0 ? crop_radius : 1.2 * model.radius();
   std::vector<IcpResult> out(poses.size());
   parallel_for(
       static_cast<int64_t>(poses.size()),
       [&](int64_t k) {
-        PointSet scene = crop_sphere(all, poses[k].t, radius);
-        if (o.max_points > 0 && static_cast<int64_t>(scene.size()) > o.max_points) {
-          const double step =
-              static_cast<double>(scene.size()) / static_cast<double>(o.max_points);
-          PointSet thin;
-          thin.reserve(static_cast<size_t>(o.max_points));
-          for (int64_t i = 0; i < o.max_points; ++i)
-            thin.push_back(scene[static_cast<size_t>(static_cast<double>(i) * step)]);
-          scene = std::move(thin);
-        }
-        out[k] = refine_pose(model, scene, poses[k], o);
+        out[k] = refine_pose(model, instance_crop(all, poses[k].t, radius, o.max_points), poses[k], o);
       },
       "refine_poses: instance");
   return out;
@@ -282,36 +293,39 @@ const std::vector<Mat3>& icp_start_turns() {
   return t;
 }
 
-std::vector<IcpResult> refine_poses_multistart(const IcpModel& model, const PointSet& scene,
+std::vector<IcpResult> refine_poses_multistart(const IcpModel& model, const PointSet& all,
                                                const std::vector<Pose>& poses, const IcpOptions& o,
                                                int starts, double margin, double crop_radius) {
   PPRNET_CHECK(starts >= 1 && starts <= kMaxIcpStarts,
                "refine_poses_multistart: starts must be in [1, {}], got {}", kMaxIcpStarts, starts);
   PPRNET_CHECK(margin >= 0 && margin <= 1, "refine_poses_multistart: margin must be in [0, 1], got {}",
                margin);
-  std::vector<IcpResult> best = refine_poses(model, scene, poses, o, crop_radius);
-  const size_t extra = static_cast<size_t>(starts - 1);
-  if (extra == 0 || poses.empty()) return best;
+  if (starts == 1) return refine_poses(model, all, poses, o, crop_radius);
+  check_options(o);
+  check_poses(poses, "refine_poses_multistart");
+  const double radius = crop_radius > 0 ? crop_radius : 1.2 * model.radius();
   const auto& turns = icp_start_turns();
-  std::vector<Pose> more;
-  more.reserve(poses.size() * extra);
-  for (const Pose& p : poses)
-    for (size_t j = 0; j < extra; ++j) more.push_back(Pose{p.R * turns[j], p.t});
-  const std::vector<IcpResult> rm = refine_poses(model, scene, more, o, crop_radius);
-  for (size_t k = 0; k < poses.size(); ++k) {
-    const double own = best[k].cost;
-    for (size_t j = 0; j < extra; ++j) {
-      const IcpResult& r = rm[k * extra + j];
-      if (r.cost < own - margin && r.cost < best[k].cost) {
-        IcpResult b = r;
-        b.initial_fitness = best[k].initial_fitness;
-        b.initial_num_inliers = best[k].initial_num_inliers;
-        b.initial_cost = best[k].initial_cost;
-        best[k] = b;
-      }
-    }
-  }
-  return best;
+  std::vector<IcpResult> out(poses.size());
+  parallel_for(
+      static_cast<int64_t>(poses.size()),
+      [&](int64_t k) {
+        // One crop for every start: all share the given pose's centre.
+        const PointSet scene = instance_crop(all, poses[k].t, radius, o.max_points);
+        IcpResult best = refine_pose(model, scene, poses[k], o);
+        const IcpResult own = best;
+        for (int j = 0; j + 1 < starts; ++j) {
+          IcpResult r = refine_pose(model, scene, Pose{poses[k].R * turns[static_cast<size_t>(j)], poses[k].t}, o);
+          if (r.cost < own.cost - margin && r.cost < best.cost) {
+            r.initial_fitness = own.initial_fitness;  // the given pose's, for the caller's rule
+            r.initial_num_inliers = own.initial_num_inliers;
+            r.initial_cost = own.initial_cost;
+            best = r;
+          }
+        }
+        out[k] = best;
+      },
+      "refine_poses_multistart: instance");
+  return out;
 }
 
 PointSet crop_sphere(const PointSet& scene, const Vec3& centre, double radius) {
