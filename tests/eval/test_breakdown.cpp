@@ -185,3 +185,62 @@ TEST(ErrorBreakdown, RefusesNoScenesAndABadPoseutils) {
   EXPECT_THROW(error_breakdown({}, plain_pu()), Error);
   EXPECT_THROW(error_breakdown({in}, bad), Error);
 }
+
+// A model that makes one systematic mistake — every first part of a scene
+// reported as the part turned 109° and moved 18 mm in its own frame, in
+// either of its symmetric representatives — shows it as the largest
+// confusion, whatever the poses and beside random mistakes.
+TEST(ErrorBreakdown, ConfusionsFindAModelsSystematicMistake) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0, 1);
+  const PoseUtils pu = affine_pu(rng, cyclic_z(2), true, 0.01);
+  const Mat3 XR = rot(Vec3(0.73, -0.48, -0.48).normalized(), 1.9);
+  const Vec3 Xt(0.015, 0.003, 0.010);
+  std::vector<SceneInput> scenes;
+  const int n = 30;
+  for (int s = 0; s < n; ++s) {
+    SceneInput in;
+    in.name = "s" + std::to_string(s);
+    for (int k = 0; k < 3; ++k)
+      in.gt.push_back(truth({0.3 * k, 0.05 * u(rng), 0.5}, 0.1, random_rotation(rng)));
+    // The systematic mistake: truth = positive ∘ X, a little noise.
+    const Pose& a = in.gt[0].T_world_obj;
+    const Mat3 Rd = a.R * rot(Vec3(u(rng), u(rng), u(rng)).normalized(), 0.01) * XR.transpose();
+    in.results.push_back(det(a.t - Rd * Xt + 0.0005 * Vec3(u(rng), u(rng), u(rng)), 0.9,
+                             Rd * pu.G[static_cast<size_t>(s % 2)]));
+    // A random mistake near the second part, a right answer on the third.
+    const Pose& b = in.gt[1].T_world_obj;
+    in.results.push_back(det(b.t + 0.02 * Vec3(u(rng), u(rng), u(rng)), 0.8, random_rotation(rng)));
+    in.results.push_back(det(in.gt[2].T_world_obj.t, 0.7, in.gt[2].T_world_obj.R));
+    scenes.push_back(std::move(in));
+  }
+  const ErrorBreakdown b = error_breakdown(scenes, pu);
+  EXPECT_EQ(b.tp, n);
+  EXPECT_EQ(b.confusion_pool, 2 * n);
+  ASSERT_FALSE(b.confusions.empty());
+  const Confusion& c = b.confusions[0];
+  EXPECT_EQ(c.count, n);
+  // The reported offset is X up to the symmetry on either side: the same
+  // shift length, and X's least-turning representative.
+  EXPECT_NEAR(c.offset.t.norm(), Xt.norm(), 1e-3);
+  double least = 180;
+  for (const Mat3& gl : pu.G)
+    for (const Mat3& gr : pu.G)
+      least = std::min(least, Eigen::AngleAxisd(gl.transpose() * XR * gr).angle() * 180 / M_PI);
+  EXPECT_NEAR(c.angle_deg, least, 1.5);
+  EXPECT_NEAR(c.axis.norm(), 1.0, 1e-9);
+  // The random mistakes do not form a group as large.
+  for (size_t k = 1; k < b.confusions.size(); ++k) EXPECT_LT(b.confusions[k].count, n / 3);
+  const auto j = to_json(b);
+  EXPECT_EQ(j["confusions"][0]["n"].get<int>(), n);
+  EXPECT_NE(format_breakdown(b, "t").find("confusions"), std::string::npos);
+
+  // Without the mistake there is no large group; a revolution has none at all.
+  for (auto& in : scenes) in.results.erase(in.results.begin());
+  const ErrorBreakdown clean = error_breakdown(scenes, pu);
+  EXPECT_EQ(clean.confusion_pool, n);
+  for (const Confusion& k : clean.confusions) EXPECT_LT(k.count, n / 3);
+  const ErrorBreakdown rev = error_breakdown(scenes, revolution_pu(rng, false));
+  EXPECT_EQ(rev.confusion_pool, 0);
+  EXPECT_TRUE(rev.confusions.empty());
+}

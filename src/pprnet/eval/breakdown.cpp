@@ -3,6 +3,8 @@
 #include "pprnet/core/error.h"
 #include "pprnet/eval/pose_distance.h"
 
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -38,6 +40,77 @@ int angle_bin(double deg) {
 }
 
 
+/// The offset X = (R_dᵀ·R_t, R_dᵀ·(t_t − t_d)) over the representatives
+/// R_d·g', R_t·g (g, g' ∈ G) that turns least: a canonical form, so that
+/// two positives making the same mistake give close offsets. Conjugate
+/// representatives (g' = g) turn exactly alike; of those, the one whose
+/// shift reaches farthest along a fixed direction.
+Pose canonical_offset(const std::vector<Mat3>& G, const Pose& det, const Pose& truth) {
+  const Vec3 dir = Vec3(0.58, 0.37, 0.72).normalized();
+  Pose best;
+  double best_deg = kInf, best_reach = -kInf;
+  for (const Mat3& gl : G)
+    for (const Mat3& gr : G) {
+      const Mat3 Rd = det.R * gl;
+      const Mat3 R = Rd.transpose() * truth.R * gr;
+      const Vec3 t = Rd.transpose() * (truth.t - det.t);
+      const double deg = geodesic_deg(Mat3::Identity(), R);
+      const bool tie = std::abs(deg - best_deg) < 1e-6;
+      if ((!tie && deg < best_deg) || (tie && t.dot(dir) > best_reach)) {
+        best_deg = std::min(deg, best_deg);
+        best_reach = t.dot(dir);
+        best = Pose{R, t};
+      }
+    }
+  return best;
+}
+
+/// Greedy grouping of offsets: the offset with the most others within
+/// `deg` and `dist` seeds a group of those; repeat on the rest.
+std::vector<Confusion> group_offsets(const std::vector<Pose>& xs, double deg, double dist,
+                                     int max_groups) {
+  const size_t n = xs.size();
+  std::vector<char> used(n, 0);
+  auto close = [&](size_t a, size_t b) {
+    return (xs[a].t - xs[b].t).norm() <= dist && geodesic_deg(xs[a].R, xs[b].R) <= deg;
+  };
+  std::vector<Confusion> out;
+  while (static_cast<int>(out.size()) < max_groups) {
+    size_t seed = n;
+    int best = 1;  // a group needs two members
+    for (size_t a = 0; a < n; ++a) {
+      if (used[a]) continue;
+      int c = 0;
+      for (size_t b = 0; b < n; ++b) c += !used[b] && close(a, b);
+      if (c > best) best = c, seed = a;
+    }
+    if (seed == n) break;
+    Mat3 sum = Mat3::Zero();
+    Vec3 tsum = Vec3::Zero();
+    std::vector<size_t> members;
+    for (size_t b = 0; b < n; ++b)
+      if (!used[b] && close(seed, b)) members.push_back(b);
+    for (size_t b : members) {
+      used[b] = 1;
+      sum += xs[b].R;
+      tsum += xs[b].t;
+    }
+    // Chordal mean: the rotation nearest the members' sum.
+    Eigen::JacobiSVD<Mat3> svd(sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Mat3 D = Mat3::Identity();
+    D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
+    Confusion c;
+    c.count = static_cast<int>(members.size());
+    c.offset = Pose{svd.matrixU() * D * svd.matrixV().transpose(),
+                    tsum / static_cast<double>(members.size())};
+    const Eigen::AngleAxisd aa(c.offset.R);
+    c.angle_deg = aa.angle() * 180.0 / M_PI;
+    if (c.angle_deg > 1e-9) c.axis = aa.axis();
+    out.push_back(c);
+  }
+  return out;
+}
+
 }  // namespace
 
 double symmetric_angle_deg(const PoseUtils& pu, const Mat3& R_a, const Mat3& R_b) {
@@ -62,6 +135,8 @@ ErrorBreakdown error_breakdown(const std::vector<SceneInput>& scenes, const Pose
   b.distance_threshold = thr;
   b.num_scenes = static_cast<int>(scenes.size());
   std::vector<double> tp_centre, tp_angle;
+  std::vector<Pose> offsets;  // near false positives' (confusions)
+  const bool finite_group = pu.type != PoseUtils::Type::Revolution;
 
   for (const SceneInput& in : scenes) {
     const int m = static_cast<int>(in.gt.size());
@@ -132,6 +207,8 @@ ErrorBreakdown error_breakdown(const std::vector<SceneInput>& scenes, const Pose
       double dc = kInf;
       for (int u = 0; u < m; ++u)
         if (const double d = centre_dist(k, u); d < dc) dc = d, c = u;
+      if (finite_group && c >= 0 && dc <= kNearFactor * thr)
+        offsets.push_back(canonical_offset(pu.G, in.results[pos[k]].T_world_obj, in.gt[c].T_world_obj));
       if (c >= 0 && dc <= thr) {
         ++(to_find[c] ? b.fp_orientation : b.fp_orientation_hidden);
         const double deg = symmetric_angle_deg(pu, in.results[pos[k]].T_world_obj.R,
@@ -156,6 +233,9 @@ ErrorBreakdown error_breakdown(const std::vector<SceneInput>& scenes, const Pose
   }
   b.tp_centre_error_median = median(tp_centre);
   b.tp_angle_deg_median = median(tp_angle);
+  b.confusion_pool = static_cast<int>(offsets.size());
+  b.confusions = group_offsets(offsets, ErrorBreakdown::kConfusionAngleDeg, thr,
+                               ErrorBreakdown::kMaxConfusions);
   return b;
 }
 
@@ -166,6 +246,16 @@ nlohmann::json to_json(const ErrorBreakdown& b) {
   const auto& e = ErrorBreakdown::kAngleEdges;
   for (size_t k = 0; k < b.fp_orientation_angles.size(); ++k)
     angles[fmt::format("{:g}-{:g}", e[k], std::round(e[k + 1]))] = b.fp_orientation_angles[k];
+  json conf = json::array();
+  for (const Confusion& c : b.confusions) {
+    json R = json::array();
+    for (int i = 0; i < 3; ++i) R.push_back({c.offset.R(i, 0), c.offset.R(i, 1), c.offset.R(i, 2)});
+    conf.push_back({{"n", c.count},
+                    {"angle_deg", c.angle_deg},
+                    {"axis", {c.axis.x(), c.axis.y(), c.axis.z()}},
+                    {"R", R},
+                    {"t", {c.offset.t.x(), c.offset.t.y(), c.offset.t.z()}}});
+  }
   return {{"score_threshold", num(b.score_threshold)},
           {"distance_threshold", b.distance_threshold},
           {"num_scenes", b.num_scenes},
@@ -188,7 +278,9 @@ nlohmann::json to_json(const ErrorBreakdown& b) {
             {"no_instance_occlusion_gt_0.25", b.fn_missed_occluded}}},
           {"orientation_fp_angles_deg", angles},
           {"tp_centre_error_median", num(b.tp_centre_error_median)},
-          {"tp_angle_deg_median", num(b.tp_angle_deg_median)}};
+          {"tp_angle_deg_median", num(b.tp_angle_deg_median)},
+          {"confusion_pool", b.confusion_pool},
+          {"confusions", conf}};
 }
 
 std::string format_breakdown(const ErrorBreakdown& b, const std::string& title) {
@@ -220,6 +312,15 @@ std::string format_breakdown(const ErrorBreakdown& b, const std::string& title) 
       pct(b.fn_missed_visible + b.fn_missed_occluded, b.fn));
   s += fmt::format("  true positives: median centre error {:.2f} x threshold, median angle {:.1f}°\n",
                    b.tp_centre_error_median, b.tp_angle_deg_median);
+  if (!b.confusions.empty()) {
+    s += fmt::format("  confusions (the truth in the positive's frame; of {} near false positives):\n",
+                     b.confusion_pool);
+    for (const Confusion& c : b.confusions)
+      s += fmt::format("    {} ({:.0f} %): turned {:.1f}° about ({:.2f}, {:.2f}, {:.2f}), moved ({:.1f}, "
+                       "{:.1f}, {:.1f}) mm\n",
+                       c.count, pct(c.count, b.confusion_pool), c.angle_deg, c.axis.x(), c.axis.y(),
+                       c.axis.z(), 1e3 * c.offset.t.x(), 1e3 * c.offset.t.y(), 1e3 * c.offset.t.z());
+  }
   return s;
 }
 

@@ -29,6 +29,15 @@
 //     position     a positive's centre within 5·thr, none within thr;
 //     missed       no positive's centre within 5·thr: no instance at all;
 //                  split by occlusion (≤ 0.25 and above).
+// Confusions: the poses a model mistakes a part for. For every false
+// positive with a truth's centre within 5·thr (orientation and position
+// FPs, hidden truths included), the truth's pose in the positive's object
+// frame, the offset X = (R_dᵀ·R_t·g, R_dᵀ·(t_t − t_d)) (g ∈ G, and the
+// positive's own representative R_d·g', chosen so that X turns least);
+// offsets within 20° and thr of each other are grouped, largest group
+// first (greedy), each reported by its mean. A model that mistakes a part
+// seen by one face for the same part turned the wrong way round shows one
+// large group. Finite G only (a revolution's offset is not unique).
 // Angles: the symmetry-aware rotation error, degrees: finite G, the
 // smallest geodesic angle between R_a and R_b·g over g ∈ G (in the inertial
 // frame, as the distance); revolution, the angle between the axes (with the
@@ -42,12 +51,21 @@
 #include <array>
 #include <limits>
 #include <string>
+#include <vector>
 
 namespace pprnet::eval {
 
 /// Symmetry-aware rotation error of two poses (object to world), degrees,
 /// in [0, 180]: see the header comment. Invariant under R_b → R_b·g.
 double symmetric_angle_deg(const PoseUtils& pu, const Mat3& R_a, const Mat3& R_b);
+
+/// One group of ErrorBreakdown::confusions.
+struct Confusion {
+  int count = 0;          ///< false positives in the group
+  Pose offset;            ///< mean offset, positive's object frame (truth = positive ∘ offset)
+  double angle_deg = 0;   ///< rotation angle of offset.R
+  Vec3 axis = Vec3::UnitZ();  ///< its axis (unit; z for no rotation)
+};
 
 struct ErrorBreakdown {
   double score_threshold = -std::numeric_limits<double>::infinity();
@@ -67,6 +85,13 @@ struct ErrorBreakdown {
   /// error, as a fraction of the distance threshold, and the angle error.
   double tp_centre_error_median = std::numeric_limits<double>::quiet_NaN();
   double tp_angle_deg_median = std::numeric_limits<double>::quiet_NaN();
+  /// The largest groups of near false positives' offsets (header comment),
+  /// at most kMaxConfusions, groups of one left out; `confusion_pool` is how
+  /// many offsets were grouped (0 for a revolution's symmetry).
+  std::vector<Confusion> confusions;
+  int confusion_pool = 0;
+  static constexpr int kMaxConfusions = 5;
+  static constexpr double kConfusionAngleDeg = 20;
 };
 
 /// The breakdown at `score_threshold` (−inf: every result; +inf: none).
@@ -80,7 +105,8 @@ ErrorBreakdown error_breakdown(const std::vector<SceneInput>& scenes, const Pose
 /// "position", "background"}, "missed": {"orientation", "position",
 /// "no_instance_occlusion_le_0.25", "no_instance_occlusion_gt_0.25"},
 /// "orientation_fp_angles_deg": {"0-10": n, ...}, "tp_centre_error_median"
-/// (× threshold), "tp_angle_deg_median"}.
+/// (× threshold), "tp_angle_deg_median", "confusion_pool", "confusions":
+/// [{"n", "angle_deg", "axis", "R", "t" (metres, object frame)}]}.
 nlohmann::json to_json(const ErrorBreakdown& b);
 /// A few lines for the terminal, `title` first.
 std::string format_breakdown(const ErrorBreakdown& b, const std::string& title);
