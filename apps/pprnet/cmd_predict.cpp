@@ -171,6 +171,13 @@ void setup(CLI::App& root) {
          "higher truncated cost (cost)")
       ->check(CLI::IsMember(pprnet::infer::icp_accept_names()))
       ->default_str(pprnet::infer::to_string(pprnet::infer::PredictOptions().icp_accept));
+  cmd->add_option_function<std::string>(
+         "--icp-crop",
+         [c](const std::string& v) { c->opt.icp_crop = *pprnet::infer::find_icp_crop(v); },
+         "ICP fits each detection to its own points, those that voted for it (members), or to "
+         "every observed point around it (sphere)")
+      ->check(CLI::IsMember(pprnet::infer::icp_crop_names()))
+      ->default_str(pprnet::infer::to_string(pprnet::infer::PredictOptions().icp_crop));
   cmd->add_flag("--no-pick-order", c->no_pick, "Skip the pick-order planning");
   cmd->add_option("--seg", c->seg,
                   "Ground-truth segmentation PNG (ORACLE, ablations): keep pixels with id > 0");

@@ -244,6 +244,55 @@ TEST_F(InferTest, IcpStartsUndoAQuarterTurn) {
   EXPECT_THROW(bad.validate(), Error);
 }
 
+// ICP fits each detection to its members' points (icp_crop members, the
+// default) or to the observed points around it (sphere). With the observed
+// points moved half a metre away, sphere crops hold nothing and no pose is
+// refined; the members' own points still bring every tipped pose back.
+TEST_F(InferTest, IcpFitsTheMembersPointsOrTheSphere) {
+  const data::SileaneDataset ds(data_);
+  const auto classes = dataset_classes();
+  const Mat3 tip = axis_angle(Vec3(1, 1, 0).normalized(), 8.0 * M_PI / 180.0);
+  const std::string name = ds.scene_names().front();
+  PerfectScene s = perfect_scene(ds, name);
+  for (size_t p = 0; p < s.sample.num_points(); ++p) {
+    float* r = s.sample.rotation.data() + 9 * p;  // row-major R, object -> camera
+    Mat3 R;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) R(i, j) = r[3 * i + j];
+    const Mat3 T = R * tip;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) r[3 * i + j] = static_cast<float>(T(i, j));
+  }
+  PointSet away = s.sample.xyz;
+  for (auto& q : away) q.x() += 0.5f;
+  auto run = [&](IcpCrop crop) {
+    PredictOptions o = perfect_votes();
+    o.icp = true;
+    o.icp_crop = crop;
+    return detect_instances(s.view(), classes, ds.camera(), o, &away);
+  };
+  const PredictResult sphere = run(IcpCrop::kSphere);
+  const PredictResult members = run(IcpCrop::kMembers);
+  ASSERT_GT(members.detections.size(), 0u);
+  ASSERT_EQ(sphere.detections.size(), members.detections.size());
+  int refined = 0;
+  for (size_t k = 0; k < members.detections.size(); ++k) {
+    EXPECT_FALSE(sphere.detections[k].refined);
+    const Detection& d = members.detections[k];
+    if (!d.refined) continue;
+    ++refined;
+    // Refined towards the untipped pose: the clustered one is `tip` off it.
+    const Mat3 clustered = sphere.detections[k].T_cam_obj.R;
+    const Mat3 truth = clustered * tip.transpose();
+    EXPECT_LT(Eigen::AngleAxisd(truth.transpose() * d.T_cam_obj.R).angle(),
+              0.5 * Eigen::AngleAxisd(tip).angle());
+  }
+  EXPECT_GE(refined, static_cast<int>(members.detections.size()) / 2);
+  EXPECT_EQ(to_string(IcpCrop::kMembers), std::string("members"));
+  EXPECT_EQ(find_icp_crop("sphere"), IcpCrop::kSphere);
+  EXPECT_FALSE(find_icp_crop("box"));
+}
+
 // detect_instances splits cluster::cluster_instances in two timed halves:
 // both must give the same instances, on noisy votes of several instances.
 TEST_F(InferTest, SameInstancesAsClusterInstances) {

@@ -33,7 +33,8 @@ TEST(SettingsJson, EveryKeySetsItsField) {
   const json j = {{"visibility_threshold", 0.35}, {"min_members", 7},  {"min_bin_freq", 5},
                   {"bandwidth", 0.012},           {"passes", 3},       {"score", "visibility"},
                   {"confidence_select", 0.25},    {"min_confidence", 0.1}, {"icp", true},
-                  {"icp_starts", 5},              {"icp_accept", "cost"}};
+                  {"icp_starts", 5},              {"icp_accept", "cost"},
+                  {"icp_crop", "sphere"}};
   ASSERT_EQ(j.size(), pprnet::infer::settings_keys().size()) << "a key without a test";
   std::vector<std::string> applied;
   const PredictOptions o = pprnet::infer::apply_options_json(j, PredictOptions(), "t", {}, {}, &applied);
@@ -48,6 +49,7 @@ TEST(SettingsJson, EveryKeySetsItsField) {
   EXPECT_TRUE(o.icp);
   EXPECT_EQ(o.icp_starts, 5);
   EXPECT_EQ(o.icp_accept, pprnet::infer::IcpAccept::kCost);
+  EXPECT_EQ(o.icp_crop, pprnet::infer::IcpCrop::kSphere);
   EXPECT_EQ(applied, pprnet::infer::settings_keys());
   EXPECT_EQ(pprnet::infer::settings_as_flags({"min_bin_freq", "score"}, o),
             "--min-bin-freq 5 --score visibility");
@@ -71,6 +73,7 @@ TEST(SettingsJson, ToJsonRoundTripsEveryKey) {
     o.icp = trial % 2 == 1;
     o.icp_starts = std::uniform_int_distribution<int>(1, pprnet::infer::kMaxIcpStarts)(rng);
     o.icp_accept = trial % 3 == 0 ? pprnet::infer::IcpAccept::kCost : pprnet::infer::IcpAccept::kInliers;
+    o.icp_crop = trial % 5 < 2 ? pprnet::infer::IcpCrop::kSphere : pprnet::infer::IcpCrop::kMembers;
     const json j = pprnet::infer::settings_to_json(o);
     ASSERT_EQ(j.size(), pprnet::infer::settings_keys().size());
     const PredictOptions b = pprnet::infer::apply_options_json(j, PredictOptions(), "t");
@@ -85,6 +88,7 @@ TEST(SettingsJson, ToJsonRoundTripsEveryKey) {
     EXPECT_EQ(b.icp, o.icp);
     EXPECT_EQ(b.icp_starts, o.icp_starts);
     EXPECT_EQ(b.icp_accept, o.icp_accept);
+    EXPECT_EQ(b.icp_crop, o.icp_crop);
   }
   PredictOptions o;
   o.visibility_threshold = 0.35f;
@@ -120,6 +124,7 @@ TEST(SettingsJson, BadValuesAreOneErrorNamingSourceAndKey) {
       {{{"icp_starts", 0}}, "icp_starts 0 is not an integer in [1, 7]"},
       {{{"icp_starts", 8}}, "icp_starts 8"},
       {{{"icp_accept", "best"}}, "icp_accept \"best\" is not one of"},
+      {{{"icp_crop", "box"}}, "icp_crop \"box\" is not one of"},
       {{{"min_bin_frequency", 5}}, "unknown option \"min_bin_frequency\""},
   };
   for (const auto& [j, msg] : cases)

@@ -310,3 +310,23 @@ TEST(Icp, MultistartRecoversAQuarterTurn) {
   EXPECT_THROW(pr::refine_poses_multistart(model(), c.scene, {c.truth}, {}, 8), pprnet::Error);
   EXPECT_EQ(pr::icp_start_turns().size() + 1, static_cast<size_t>(pr::kMaxIcpStarts));
 }
+
+// refine_poses_on_crops is refine_poses_multistart with the caller's crops:
+// given the same sphere crops, the very same results; a crop per pose.
+TEST(Icp, OnCropsMatchesTheSphereCrops) {
+  const Case c = make_case(77, 0.003, 4 * kDeg, true);
+  const double radius = 1.2 * model().radius();
+  for (int starts : {1, 3}) {
+    const auto a = pr::refine_poses_multistart(model(), c.scene, {c.init}, pr::IcpOptions{}, starts);
+    const pprnet::PointSet crop = pr::crop_sphere(c.scene, c.init.t, radius);
+    const auto b = pr::refine_poses_on_crops(model(), {crop}, {c.init}, pr::IcpOptions{}, starts);
+    ASSERT_EQ(b.size(), 1u);
+    EXPECT_EQ(a[0].num_inliers, b[0].num_inliers);
+    EXPECT_LT((a[0].pose.t - b[0].pose.t).norm(), 1e-12);
+    EXPECT_LT((a[0].pose.R - b[0].pose.R).norm(), 1e-12);
+    EXPECT_LT((b[0].pose.t - c.truth.t).norm(), 0.001);
+  }
+  EXPECT_THROW(pr::refine_poses_on_crops(model(), {}, {c.init}, pr::IcpOptions{}), pprnet::Error);
+  EXPECT_THROW(pr::refine_poses_on_crops(model(), {c.scene}, {c.init}, pr::IcpOptions{}, 0),
+               pprnet::Error);
+}

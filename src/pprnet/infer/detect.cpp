@@ -67,6 +67,34 @@ std::optional<IcpAccept> find_icp_accept(const std::string& name) {
   return std::nullopt;
 }
 
+const char* to_string(IcpCrop c) { return c == IcpCrop::kSphere ? "sphere" : "members"; }
+
+const std::vector<std::string>& icp_crop_names() {
+  static const std::vector<std::string> n = {to_string(IcpCrop::kMembers),
+                                             to_string(IcpCrop::kSphere)};
+  return n;
+}
+
+std::optional<IcpCrop> find_icp_crop(const std::string& name) {
+  for (IcpCrop c : {IcpCrop::kMembers, IcpCrop::kSphere})
+    if (name == to_string(c)) return c;
+  return std::nullopt;
+}
+
+/// A detection's own points for ICP: its members' points, each distinct
+/// point once (test-time passes draw a point more than once).
+PointSet member_points(const Detection& d, const PointSet& points) {
+  PointSet seg;
+  seg.reserve(d.members.size());
+  for (int64_t i : d.members) seg.push_back(points[static_cast<size_t>(i)]);
+  auto less = [](const Vec3f& a, const Vec3f& b) {
+    return a.x() != b.x() ? a.x() < b.x() : a.y() != b.y() ? a.y() < b.y() : a.z() < b.z();
+  };
+  std::sort(seg.begin(), seg.end(), less);
+  seg.erase(std::unique(seg.begin(), seg.end()), seg.end());
+  return seg;
+}
+
 void PredictOptions::validate() const {
   PPRNET_CHECK(std::isfinite(visibility_threshold),
                "PredictOptions.visibility_threshold {} is not finite", visibility_threshold);
@@ -164,11 +192,13 @@ std::vector<Detection> to_detections(const std::vector<cluster::Instance>& insta
   return dets;
 }
 
-/// ICP of every detection against the observed points (camera frame),
-/// per class; a refined pose replaces the clustered one only when it fits
+/// ICP of every detection against its members' points (`members_points`:
+/// the network's points) or the observed points around it (`scene`; camera
+/// frame), per class; a refined pose replaces the clustered one only when it fits
 /// (fitness, inliers) and passes the free-space check.
 void refine_detections(std::vector<Detection>& dets, const std::vector<ClassInfo>& classes,
-                       const Camera& camera, const PredictOptions& o, const PointSet& scene) {
+                       const Camera& camera, const PredictOptions& o, const PointSet& scene,
+                       const PointSet* members_points) {
   std::optional<ObservedDepth> observed;
   if (o.icp_free_space_check) observed.emplace(camera, scene);
   for (size_t c = 0; c < classes.size(); ++c) {
@@ -185,8 +215,18 @@ void refine_detections(std::vector<Detection>& dets, const std::vector<ClassInfo
     const registration::IcpModel& model = built ? *built : *classes[c].icp_model;
     registration::IcpOptions io = o.icp_options;
     io.camera_position = Vec3::Zero();  // camera frame
-    const auto rs = registration::refine_poses_multistart(model, scene, init, io, o.icp_starts,
-                                                               o.icp_start_margin);
+    std::vector<registration::IcpResult> rs;
+    if (o.icp_crop == IcpCrop::kMembers) {
+      PPRNET_CHECK(members_points != nullptr, "ICP on the members' points needs the network's points");
+      std::vector<PointSet> crops;
+      crops.reserve(which.size());
+      for (size_t k : which) crops.push_back(member_points(dets[k], *members_points));
+      rs = registration::refine_poses_on_crops(model, crops, init, io, o.icp_starts,
+                                               o.icp_start_margin);
+    } else {
+      rs = registration::refine_poses_multistart(model, scene, init, io, o.icp_starts,
+                                                 o.icp_start_margin);
+    }
     for (size_t k = 0; k < which.size(); ++k) {
       Detection& d = dets[which[k]];
       d.icp_fitness = rs[k].fitness;
@@ -284,7 +324,7 @@ PredictResult detect_instances(const cluster::PointPredictions& p,
   if (o.icp && !dets.empty()) {
     const PointSet* scene = icp_scene ? icp_scene : p.points;
     PPRNET_CHECK(scene != nullptr, "ICP refinement needs the observed points");
-    timed_ms(res.timings.refine_ms, [&] { refine_detections(dets, classes, camera, o, *scene); });
+    timed_ms(res.timings.refine_ms, [&] { refine_detections(dets, classes, camera, o, *scene, p.points); });
   }
   for (auto& d : dets) d.T_world_obj = camera.T_world_cam * d.T_cam_obj;
   if (o.pick_order && !dets.empty())

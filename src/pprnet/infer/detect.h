@@ -29,8 +29,9 @@
 //             ordered by score — cluster::cluster_instances with
 //             options.cluster_options(), timed in two halves (a test checks
 //             both give the same instances);
-//  refine     (options.icp) point-to-plane ICP of every instance against the
-//             observed points within 1.2 × the object radius; the refined
+//  refine     (options.icp) point-to-plane ICP of every instance against its
+//             own points (icp_crop: the network points of its members, or
+//             the observed points within 1.2 × the object radius); the refined
 //             pose is kept when its fitness ≥ icp_min_fitness, it has at
 //             least as many inliers as the clustered pose and it passes the
 //             free-space check (infer/free_space.h);
@@ -94,6 +95,14 @@ const char* to_string(IcpAccept a);
 std::optional<IcpAccept> find_icp_accept(const std::string& name);
 /// Every IcpAccept's name, in the enum's order.
 const std::vector<std::string>& icp_accept_names();
+/// PredictOptions::icp_crop: which observed points an instance is refined
+/// against.
+enum class IcpCrop { kMembers, kSphere };
+const char* to_string(IcpCrop c);
+/// The IcpCrop named `name` ("members", "sphere"), or nullopt.
+std::optional<IcpCrop> find_icp_crop(const std::string& name);
+/// Every IcpCrop's name, in the enum's order.
+const std::vector<std::string>& icp_crop_names();
 /// PredictOptions::icp_starts' largest value.
 using registration::kMaxIcpStarts;
 
@@ -138,6 +147,16 @@ struct PredictOptions {
     io.trim_fraction = 0.9;
     return io;
   }();
+  /// The points each instance is refined against: `members` (default since
+  /// session 17) — the network's points that voted for it (each distinct
+  /// point once; the detection's own segment), `sphere` — every observed
+  /// point within 1.2 × the object radius of its centre (neighbours
+  /// included: in a crowded heap they make most of the crop, so fitness and
+  /// inlier counts say little about the instance and ICP can slide onto
+  /// them). L-bracket / T-pipe / mixed-bin validation with ICP: sphere
+  /// 0.581 / 0.823 / 0.558, members 0.624 / 0.852 / 0.600
+  /// (docs/inference.md, "The members crop").
+  IcpCrop icp_crop = IcpCrop::kMembers;
   /// A refined pose replaces the clustered one when its fitness reaches this.
   double icp_min_fitness = 0.3;
   /// How a refined pose must compare with the clustered one on the same

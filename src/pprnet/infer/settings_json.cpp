@@ -114,6 +114,16 @@ const std::vector<Key>& keys() {
        },
        [](const PredictOptions& o) { return fmt::format("{}", o.icp_starts); },
        [](const PredictOptions& o) { return json(o.icp_starts); }},
+      {"icp_crop",
+       [](const json& v, PredictOptions& o) {
+         const auto c = v.is_string() ? find_icp_crop(v.get<std::string>()) : std::nullopt;
+         if (!c)
+           throw std::invalid_argument(
+               fmt::format("is not one of \"{}\"", fmt::join(icp_crop_names(), "\", \"")));
+         o.icp_crop = *c;
+       },
+       [](const PredictOptions& o) { return std::string(to_string(o.icp_crop)); },
+       [](const PredictOptions& o) { return json(to_string(o.icp_crop)); }},
       {"icp_accept",
        [](const json& v, PredictOptions& o) {
          const auto a = v.is_string() ? find_icp_accept(v.get<std::string>()) : std::nullopt;

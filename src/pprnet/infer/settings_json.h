@@ -12,7 +12,8 @@
 //   (integer ≥ 1), bandwidth (metres ≥ 0), passes (integer 1…64 →
 //   network_passes), score ("agreement" | "visibility" | "confidence"),
 //   confidence_select (fraction in (0, 1] → confidence_fraction),
-//   min_confidence ([0, 1]), icp (bool).
+//   min_confidence ([0, 1]), icp (bool), icp_starts (1…7), icp_crop
+//   ("members" | "sphere"), icp_accept ("inliers" | "cost").
 // A model's file may also hold notes that set nothing: chosen_on, val_ap.
 // Anything else — an unknown key, a wrong type, a value out of range — is one
 // error naming the file (or "options") and the key, and sets nothing.

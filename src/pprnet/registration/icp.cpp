@@ -254,10 +254,8 @@ void check_poses(const std::vector<Pose>& poses, const char* where) {
                  "{}: initial pose {} is not a rigid transform", where, k);
 }
 
-// An instance's neighbourhood: the points within `radius` of `centre`,
-// thinned to at most `max_points` (every k-th, deterministic; 0 = all).
-PointSet instance_crop(const PointSet& all, const Vec3& centre, double radius, int64_t max_points) {
-  PointSet scene = crop_sphere(all, centre, radius);
+// At most `max_points` of `scene` (every k-th, deterministic; 0 = all).
+PointSet thin_evenly(const PointSet& scene, int64_t max_points) {
   if (max_points <= 0 || static_cast<int64_t>(scene.size()) <= max_points) return scene;
   const double step = static_cast<double>(scene.size()) / static_cast<double>(max_points);
   PointSet thin;
@@ -265,6 +263,12 @@ PointSet instance_crop(const PointSet& all, const Vec3& centre, double radius, i
   for (int64_t i = 0; i < max_points; ++i)
     thin.push_back(scene[static_cast<size_t>(static_cast<double>(i) * step)]);
   return thin;
+}
+
+// An instance's neighbourhood: the points within `radius` of `centre`,
+// thinned to at most `max_points`.
+PointSet instance_crop(const PointSet& all, const Vec3& centre, double radius, int64_t max_points) {
+  return thin_evenly(crop_sphere(all, centre, radius), max_points);
 }
 
 }  // namespace
@@ -293,38 +297,72 @@ const std::vector<Mat3>& icp_start_turns() {
   return t;
 }
 
+namespace {
+
+// The lowest-cost refinement of `pose` and its `starts` − 1 turned copies
+// on one crop (refine_poses_multistart).
+IcpResult refine_from_starts(const IcpModel& model, const PointSet& scene, const Pose& pose,
+                             const IcpOptions& o, int starts, double margin) {
+  const auto& turns = icp_start_turns();
+  IcpResult best = refine_pose(model, scene, pose, o);
+  const IcpResult own = best;
+  for (int j = 0; j + 1 < starts; ++j) {
+    IcpResult r = refine_pose(model, scene, Pose{pose.R * turns[static_cast<size_t>(j)], pose.t}, o);
+    if (r.cost < own.cost - margin && r.cost < best.cost) {
+      r.initial_fitness = own.initial_fitness;  // the given pose's, for the caller's rule
+      r.initial_num_inliers = own.initial_num_inliers;
+      r.initial_cost = own.initial_cost;
+      best = r;
+    }
+  }
+  return best;
+}
+
+void check_starts(int starts, double margin, const char* what) {
+  PPRNET_CHECK(starts >= 1 && starts <= kMaxIcpStarts, "{}: starts must be in [1, {}], got {}", what,
+               kMaxIcpStarts, starts);
+  PPRNET_CHECK(margin >= 0 && margin <= 1, "{}: margin must be in [0, 1], got {}", what, margin);
+}
+
+}  // namespace
+
 std::vector<IcpResult> refine_poses_multistart(const IcpModel& model, const PointSet& all,
                                                const std::vector<Pose>& poses, const IcpOptions& o,
                                                int starts, double margin, double crop_radius) {
-  PPRNET_CHECK(starts >= 1 && starts <= kMaxIcpStarts,
-               "refine_poses_multistart: starts must be in [1, {}], got {}", kMaxIcpStarts, starts);
-  PPRNET_CHECK(margin >= 0 && margin <= 1, "refine_poses_multistart: margin must be in [0, 1], got {}",
-               margin);
+  check_starts(starts, margin, "refine_poses_multistart");
   if (starts == 1) return refine_poses(model, all, poses, o, crop_radius);
   check_options(o);
   check_poses(poses, "refine_poses_multistart");
   const double radius = crop_radius > 0 ? crop_radius : 1.2 * model.radius();
-  const auto& turns = icp_start_turns();
   std::vector<IcpResult> out(poses.size());
   parallel_for(
       static_cast<int64_t>(poses.size()),
       [&](int64_t k) {
         // One crop for every start: all share the given pose's centre.
-        const PointSet scene = instance_crop(all, poses[k].t, radius, o.max_points);
-        IcpResult best = refine_pose(model, scene, poses[k], o);
-        const IcpResult own = best;
-        for (int j = 0; j + 1 < starts; ++j) {
-          IcpResult r = refine_pose(model, scene, Pose{poses[k].R * turns[static_cast<size_t>(j)], poses[k].t}, o);
-          if (r.cost < own.cost - margin && r.cost < best.cost) {
-            r.initial_fitness = own.initial_fitness;  // the given pose's, for the caller's rule
-            r.initial_num_inliers = own.initial_num_inliers;
-            r.initial_cost = own.initial_cost;
-            best = r;
-          }
-        }
-        out[k] = best;
+        out[k] = refine_from_starts(model, instance_crop(all, poses[k].t, radius, o.max_points),
+                                    poses[k], o, starts, margin);
       },
       "refine_poses_multistart: instance");
+  return out;
+}
+
+std::vector<IcpResult> refine_poses_on_crops(const IcpModel& model,
+                                             const std::vector<PointSet>& crops,
+                                             const std::vector<Pose>& poses, const IcpOptions& o,
+                                             int starts, double margin) {
+  check_starts(starts, margin, "refine_poses_on_crops");
+  check_options(o);
+  check_poses(poses, "refine_poses_on_crops");
+  PPRNET_CHECK(crops.size() == poses.size(), "refine_poses_on_crops: {} crops for {} poses",
+               crops.size(), poses.size());
+  std::vector<IcpResult> out(poses.size());
+  parallel_for(
+      static_cast<int64_t>(poses.size()),
+      [&](int64_t k) {
+        const PointSet& c = crops[static_cast<size_t>(k)];
+        out[k] = refine_from_starts(model, thin_evenly(c, o.max_points), poses[k], o, starts, margin);
+      },
+      "refine_poses_on_crops: instance");
   return out;
 }
 

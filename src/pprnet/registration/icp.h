@@ -161,6 +161,16 @@ std::vector<IcpResult> refine_poses_multistart(const IcpModel& model, const Poin
                                                const IcpOptions& options, int starts,
                                                double margin = 0, double crop_radius = 0);
 
+/// refine_poses_multistart on neighbourhoods the caller chose: crops[k] is
+/// pose k's (thinned to options.max_points), e.g. the points a detection's
+/// own members are (PredictOptions::icp_crop). Throws pprnet::Error when
+/// the sizes differ, or as refine_poses_multistart does.
+std::vector<IcpResult> refine_poses_on_crops(const IcpModel& model,
+                                             const std::vector<PointSet>& crops,
+                                             const std::vector<Pose>& initial_poses,
+                                             const IcpOptions& options, int starts = 1,
+                                             double margin = 0);
+
 /// The points of `scene` within `radius` of `centre` (non-finite ones
 /// skipped): the neighbourhood an instance is refined against.
 PointSet crop_sphere(const PointSet& scene, const Vec3& centre, double radius);
