@@ -288,6 +288,14 @@ TEST_F(InferTest, IcpFitsTheMembersPointsOrTheSphere) {
               0.5 * Eigen::AngleAxisd(tip).angle());
   }
   EXPECT_GE(refined, static_cast<int>(members.detections.size()) / 2);
+  // Predictions without their points: the members crop says what is missing.
+  cluster::PointPredictions bare = s.view();
+  bare.points = nullptr;
+  PredictOptions o = perfect_votes();
+  o.icp = true;
+  EXPECT_THROW(detect_instances(bare, classes, ds.camera(), o, &away), Error);
+  o.icp_crop = IcpCrop::kSphere;
+  EXPECT_NO_THROW(detect_instances(bare, classes, ds.camera(), o, &away));
   EXPECT_EQ(to_string(IcpCrop::kMembers), std::string("members"));
   EXPECT_EQ(find_icp_crop("sphere"), IcpCrop::kSphere);
   EXPECT_FALSE(find_icp_crop("box"));

@@ -217,7 +217,9 @@ void refine_detections(std::vector<Detection>& dets, const std::vector<ClassInfo
     io.camera_position = Vec3::Zero();  // camera frame
     std::vector<registration::IcpResult> rs;
     if (o.icp_crop == IcpCrop::kMembers) {
-      PPRNET_CHECK(members_points != nullptr, "ICP on the members' points needs the network's points");
+      PPRNET_CHECK(members_points != nullptr,
+                   "ICP on the members' points (icp_crop members) needs the network's points: "
+                   "set PointPredictions::points, or use icp_crop sphere");
       std::vector<PointSet> crops;
       crops.reserve(which.size());
       for (size_t k : which) crops.push_back(member_points(dets[k], *members_points));
