@@ -22,6 +22,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <set>
 #include <string>
 #include <vector>
@@ -117,6 +118,19 @@ void run_predict(PredictCli& c) {
   print_timings(r.timings);
 }
 
+/// An option naming one value of an enum field of PredictOptions (`find`
+/// maps a name of `names` to it), the field's default shown.
+template <class E>
+void add_named_option(CLI::App* cmd, const std::shared_ptr<PredictCli>& c, const std::string& flag,
+                      E pprnet::infer::PredictOptions::*field,
+                      std::optional<E> (*find)(const std::string&),
+                      const std::vector<std::string>& names, const std::string& help) {
+  cmd->add_option_function<std::string>(
+         flag, [c, field, find](const std::string& v) { c->opt.*field = *find(v); }, help)
+      ->check(CLI::IsMember(names))
+      ->default_str(pprnet::infer::to_string(pprnet::infer::PredictOptions().*field));
+}
+
 void setup(CLI::App& root) {
   auto* cmd = pprnet::cli::subcommand(
       root, "predict",
@@ -164,20 +178,14 @@ void setup(CLI::App& root) {
                   "A turned ICP start must lower the cost by more than this (0-1)")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
-  cmd->add_option_function<std::string>(
-         "--icp-accept",
-         [c](const std::string& v) { c->opt.icp_accept = *pprnet::infer::find_icp_accept(v); },
-         "A refined pose must have as many inliers as the clustered one (inliers) or no "
-         "higher truncated cost (cost)")
-      ->check(CLI::IsMember(pprnet::infer::icp_accept_names()))
-      ->default_str(pprnet::infer::to_string(pprnet::infer::PredictOptions().icp_accept));
-  cmd->add_option_function<std::string>(
-         "--icp-crop",
-         [c](const std::string& v) { c->opt.icp_crop = *pprnet::infer::find_icp_crop(v); },
-         "ICP fits each detection to its own points, those that voted for it (members), or to "
-         "every observed point around it (sphere)")
-      ->check(CLI::IsMember(pprnet::infer::icp_crop_names()))
-      ->default_str(pprnet::infer::to_string(pprnet::infer::PredictOptions().icp_crop));
+  add_named_option(cmd, c, "--icp-accept", &pprnet::infer::PredictOptions::icp_accept,
+                   pprnet::infer::find_icp_accept, pprnet::infer::icp_accept_names(),
+                   "A refined pose must have as many inliers as the clustered one (inliers) or "
+                   "no higher truncated cost (cost)");
+  add_named_option(cmd, c, "--icp-crop", &pprnet::infer::PredictOptions::icp_crop,
+                   pprnet::infer::find_icp_crop, pprnet::infer::icp_crop_names(),
+                   "ICP fits each detection to its own points, those that voted for it (members), "
+                   "or to every observed point around it (sphere)");
   cmd->add_flag("--no-pick-order", c->no_pick, "Skip the pick-order planning");
   cmd->add_option("--seg", c->seg,
                   "Ground-truth segmentation PNG (ORACLE, ablations): keep pixels with id > 0");

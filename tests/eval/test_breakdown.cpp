@@ -227,8 +227,8 @@ TEST(ErrorBreakdown, ConfusionsFindAModelsSystematicMistake) {
   for (const Mat3& gl : pu.G)
     for (const Mat3& gr : pu.G)
       least = std::min(least, Eigen::AngleAxisd(gl.transpose() * XR * gr).angle() * 180 / M_PI);
-  EXPECT_NEAR(c.angle_deg, least, 1.5);
-  EXPECT_NEAR(c.axis.norm(), 1.0, 1e-9);
+  EXPECT_NEAR(c.angle_deg(), least, 1.5);
+  EXPECT_NEAR(c.axis().norm(), 1.0, 1e-9);
   // The random mistakes do not form a group as large.
   for (size_t k = 1; k < b.confusions.size(); ++k) EXPECT_LT(b.confusions[k].count, n / 3);
   const auto j = to_json(b);

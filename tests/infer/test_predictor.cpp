@@ -117,6 +117,20 @@ PerfectScene perfect_scene(const data::SileaneDataset& ds, const std::string& na
   return s;
 }
 
+/// Every vote's rotation turned by `turn` in the object frame (R → R·turn).
+void turn_votes(PerfectScene& s, const Mat3& turn) {
+  for (size_t p = 0; p < s.sample.num_points(); ++p) {
+    float* r = s.sample.rotation.data() + 9 * p;  // row-major R, object -> camera
+    Mat3 R;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) R(i, j) = r[3 * i + j];
+    const Mat3 T = R * turn;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) r[3 * i + j] = static_cast<float>(T(i, j));
+  }
+}
+
+
 TEST_F(InferTest, PerfectPredictionsGiveTheGroundTruthAndApOne) {
   const data::SileaneDataset ds(data_);
   const auto classes = dataset_classes();
@@ -214,15 +228,7 @@ TEST_F(InferTest, IcpStartsUndoAQuarterTurn) {
     refined = 0;
     for (const auto& name : ds.scene_names()) {
       PerfectScene s = perfect_scene(ds, name);
-      for (size_t p = 0; p < s.sample.num_points(); ++p) {
-        float* r = s.sample.rotation.data() + 9 * p;  // row-major R, object -> camera
-        Mat3 R;
-        for (int i = 0; i < 3; ++i)
-          for (int j = 0; j < 3; ++j) R(i, j) = r[3 * i + j];
-        const Mat3 T = R * turn;
-        for (int i = 0; i < 3; ++i)
-          for (int j = 0; j < 3; ++j) r[3 * i + j] = static_cast<float>(T(i, j));
-      }
+      turn_votes(s, turn);
       const PredictResult res = detect_instances(s.view(), classes, ds.camera(), o);
       for (const auto& d : res.detections) refined += d.refined ? 1 : 0;
       io::write_results((results / (name + ".json")).string(), to_result_entries(res));
@@ -254,15 +260,7 @@ TEST_F(InferTest, IcpFitsTheMembersPointsOrTheSphere) {
   const Mat3 tip = axis_angle(Vec3(1, 1, 0).normalized(), 8.0 * M_PI / 180.0);
   const std::string name = ds.scene_names().front();
   PerfectScene s = perfect_scene(ds, name);
-  for (size_t p = 0; p < s.sample.num_points(); ++p) {
-    float* r = s.sample.rotation.data() + 9 * p;  // row-major R, object -> camera
-    Mat3 R;
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) R(i, j) = r[3 * i + j];
-    const Mat3 T = R * tip;
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) r[3 * i + j] = static_cast<float>(T(i, j));
-  }
+  turn_votes(s, tip);
   PointSet away = s.sample.xyz;
   for (auto& q : away) q.x() += 0.5f;
   auto run = [&](IcpCrop crop) {

@@ -103,15 +103,19 @@ std::vector<Confusion> group_offsets(const std::vector<Pose>& xs, double deg, do
     c.count = static_cast<int>(members.size());
     c.offset = Pose{svd.matrixU() * D * svd.matrixV().transpose(),
                     tsum / static_cast<double>(members.size())};
-    const Eigen::AngleAxisd aa(c.offset.R);
-    c.angle_deg = aa.angle() * 180.0 / M_PI;
-    if (c.angle_deg > 1e-9) c.axis = aa.axis();
     out.push_back(c);
   }
   return out;
 }
 
 }  // namespace
+
+double Confusion::angle_deg() const { return Eigen::AngleAxisd(offset.R).angle() * 180.0 / M_PI; }
+
+Vec3 Confusion::axis() const {
+  const Eigen::AngleAxisd aa(offset.R);
+  return aa.angle() > 1e-12 ? Vec3(aa.axis()) : Vec3::UnitZ();
+}
 
 double symmetric_angle_deg(const PoseUtils& pu, const Mat3& R_a, const Mat3& R_b) {
   const Mat3 A = pu.Rref2i * R_a, B = pu.Rref2i * R_b;
@@ -250,9 +254,10 @@ nlohmann::json to_json(const ErrorBreakdown& b) {
   for (const Confusion& c : b.confusions) {
     json R = json::array();
     for (int i = 0; i < 3; ++i) R.push_back({c.offset.R(i, 0), c.offset.R(i, 1), c.offset.R(i, 2)});
+    const Vec3 axis = c.axis();
     conf.push_back({{"n", c.count},
-                    {"angle_deg", c.angle_deg},
-                    {"axis", {c.axis.x(), c.axis.y(), c.axis.z()}},
+                    {"angle_deg", c.angle_deg()},
+                    {"axis", {axis.x(), axis.y(), axis.z()}},
                     {"R", R},
                     {"t", {c.offset.t.x(), c.offset.t.y(), c.offset.t.z()}}});
   }
@@ -315,11 +320,13 @@ std::string format_breakdown(const ErrorBreakdown& b, const std::string& title) 
   if (!b.confusions.empty()) {
     s += fmt::format("  confusions (the truth in the positive's frame; of {} near false positives):\n",
                      b.confusion_pool);
-    for (const Confusion& c : b.confusions)
+    for (const Confusion& c : b.confusions) {
+      const Vec3 axis = c.axis();
       s += fmt::format("    {} ({:.0f} %): turned {:.1f}° about ({:.2f}, {:.2f}, {:.2f}), moved ({:.1f}, "
                        "{:.1f}, {:.1f}) mm\n",
-                       c.count, pct(c.count, b.confusion_pool), c.angle_deg, c.axis.x(), c.axis.y(),
-                       c.axis.z(), 1e3 * c.offset.t.x(), 1e3 * c.offset.t.y(), 1e3 * c.offset.t.z());
+                       c.count, pct(c.count, b.confusion_pool), c.angle_deg(), axis.x(), axis.y(),
+                       axis.z(), 1e3 * c.offset.t.x(), 1e3 * c.offset.t.y(), 1e3 * c.offset.t.z());
+    }
   }
   return s;
 }

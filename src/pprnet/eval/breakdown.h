@@ -61,10 +61,12 @@ double symmetric_angle_deg(const PoseUtils& pu, const Mat3& R_a, const Mat3& R_b
 
 /// One group of ErrorBreakdown::confusions.
 struct Confusion {
-  int count = 0;          ///< false positives in the group
-  Pose offset;            ///< mean offset, positive's object frame (truth = positive ∘ offset)
-  double angle_deg = 0;   ///< rotation angle of offset.R
-  Vec3 axis = Vec3::UnitZ();  ///< its axis (unit; z for no rotation)
+  int count = 0;  ///< false positives in the group
+  Pose offset;    ///< mean offset, positive's object frame (truth = positive ∘ offset)
+  /// Rotation angle of offset.R, degrees.
+  double angle_deg() const;
+  /// Its axis (unit; z for no rotation).
+  Vec3 axis() const;
 };
 
 struct ErrorBreakdown {

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <optional>
 
@@ -54,32 +55,44 @@ ClassInfo ClassInfo::make(std::string name, const PoseUtils& pu, TriangleMesh me
 }
 
 const char* to_string(IcpAccept a) { return a == IcpAccept::kCost ? "cost" : "inliers"; }
+const char* to_string(IcpCrop c) { return c == IcpCrop::kSphere ? "sphere" : "members"; }
+
+namespace {
+
+constexpr std::array kIcpAccepts{IcpAccept::kInliers, IcpAccept::kCost};
+constexpr std::array kIcpCrops{IcpCrop::kMembers, IcpCrop::kSphere};
+
+template <class E, size_t N>
+std::vector<std::string> names_of(const std::array<E, N>& all) {
+  std::vector<std::string> n;
+  for (E e : all) n.emplace_back(to_string(e));
+  return n;
+}
+
+template <class E, size_t N>
+std::optional<E> find_named(const std::array<E, N>& all, const std::string& name) {
+  for (E e : all)
+    if (name == to_string(e)) return e;
+  return std::nullopt;
+}
+
+}  // namespace
 
 const std::vector<std::string>& icp_accept_names() {
-  static const std::vector<std::string> n = {to_string(IcpAccept::kInliers),
-                                             to_string(IcpAccept::kCost)};
+  static const std::vector<std::string> n = names_of(kIcpAccepts);
   return n;
 }
 
 std::optional<IcpAccept> find_icp_accept(const std::string& name) {
-  for (IcpAccept a : {IcpAccept::kInliers, IcpAccept::kCost})
-    if (name == to_string(a)) return a;
-  return std::nullopt;
+  return find_named(kIcpAccepts, name);
 }
 
-const char* to_string(IcpCrop c) { return c == IcpCrop::kSphere ? "sphere" : "members"; }
-
 const std::vector<std::string>& icp_crop_names() {
-  static const std::vector<std::string> n = {to_string(IcpCrop::kMembers),
-                                             to_string(IcpCrop::kSphere)};
+  static const std::vector<std::string> n = names_of(kIcpCrops);
   return n;
 }
 
-std::optional<IcpCrop> find_icp_crop(const std::string& name) {
-  for (IcpCrop c : {IcpCrop::kMembers, IcpCrop::kSphere})
-    if (name == to_string(c)) return c;
-  return std::nullopt;
-}
+std::optional<IcpCrop> find_icp_crop(const std::string& name) { return find_named(kIcpCrops, name); }
 
 /// A detection's own points for ICP: its members' points, each distinct
 /// point once (test-time passes draw a point more than once).

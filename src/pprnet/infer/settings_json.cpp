@@ -33,6 +33,23 @@ struct Key {
 /// 0.35, not 0.3499999940395355), so JSON shows what was set.
 double shortest(float f) { return std::stod(fmt::format("{}", f)); }
 
+/// A key naming one value of an enum field: `find` maps a name of
+/// `names()` to it; shown as the name.
+template <class E, class Names>
+Key named_key(const char* name, E PredictOptions::*field,
+              std::optional<E> (*find)(const std::string&), Names names) {
+  return {name,
+          [field, find, names](const json& v, PredictOptions& o) {
+            const auto e = v.is_string() ? find(v.get<std::string>()) : std::nullopt;
+            if (!e)
+              throw std::invalid_argument(
+                  fmt::format("is not one of \"{}\"", fmt::join(names(), "\", \"")));
+            o.*field = *e;
+          },
+          [field](const PredictOptions& o) { return std::string(to_string(o.*field)); },
+          [field](const PredictOptions& o) { return json(std::string(to_string(o.*field))); }};
+}
+
 const std::vector<Key>& keys() {
   static const std::vector<Key> k = {
       {"visibility_threshold",
@@ -73,16 +90,8 @@ const std::vector<Key>& keys() {
        },
        [](const PredictOptions& o) { return fmt::format("{}", o.network_passes); },
        [](const PredictOptions& o) { return json(o.network_passes); }},
-      {"score",
-       [](const json& v, PredictOptions& o) {
-         const auto s = v.is_string() ? cluster::find_instance_score(v.get<std::string>()) : std::nullopt;
-         if (!s)
-           throw std::invalid_argument(fmt::format(
-               "is not one of \"{}\"", fmt::join(cluster::instance_score_names(), "\", \"")));
-         o.score = *s;
-       },
-       [](const PredictOptions& o) { return cluster::to_string(o.score); },
-       [](const PredictOptions& o) { return json(cluster::to_string(o.score)); }},
+      named_key("score", &PredictOptions::score, cluster::find_instance_score,
+                cluster::instance_score_names),
       {"confidence_select",
        [](const json& v, PredictOptions& o) {
          if (!v.is_number() || !(v.get<double>() > 0 && v.get<double>() <= 1))
@@ -114,26 +123,8 @@ const std::vector<Key>& keys() {
        },
        [](const PredictOptions& o) { return fmt::format("{}", o.icp_starts); },
        [](const PredictOptions& o) { return json(o.icp_starts); }},
-      {"icp_crop",
-       [](const json& v, PredictOptions& o) {
-         const auto c = v.is_string() ? find_icp_crop(v.get<std::string>()) : std::nullopt;
-         if (!c)
-           throw std::invalid_argument(
-               fmt::format("is not one of \"{}\"", fmt::join(icp_crop_names(), "\", \"")));
-         o.icp_crop = *c;
-       },
-       [](const PredictOptions& o) { return std::string(to_string(o.icp_crop)); },
-       [](const PredictOptions& o) { return json(to_string(o.icp_crop)); }},
-      {"icp_accept",
-       [](const json& v, PredictOptions& o) {
-         const auto a = v.is_string() ? find_icp_accept(v.get<std::string>()) : std::nullopt;
-         if (!a)
-           throw std::invalid_argument(
-               fmt::format("is not one of \"{}\"", fmt::join(icp_accept_names(), "\", \"")));
-         o.icp_accept = *a;
-       },
-       [](const PredictOptions& o) { return std::string(to_string(o.icp_accept)); },
-       [](const PredictOptions& o) { return json(to_string(o.icp_accept)); }},
+      named_key("icp_crop", &PredictOptions::icp_crop, find_icp_crop, icp_crop_names),
+      named_key("icp_accept", &PredictOptions::icp_accept, find_icp_accept, icp_accept_names),
   };
   return k;
 }
