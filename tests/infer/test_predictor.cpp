@@ -15,10 +15,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <random>
 #include <set>
+#include <tuple>
 
 namespace pprnet::infer {
 namespace {
@@ -455,6 +457,46 @@ TEST_F(InferTest, NetworkPassesBatchSamplesAndEveryPassVotes) {
   PredictOptions bad = permissive();
   bad.network_passes = 0;
   EXPECT_THROW(p.predict_depth(depth, ds.camera(), bad), Error);
+}
+
+// Tiled sampling: each point votes only from its own tile's core. With
+// windows smaller than the network's 64 points every window point is drawn
+// (and some again), so the votes cover every cloud point; a margin that
+// makes every window the whole cloud keeps a core's share of each sample.
+TEST_F(InferTest, TilesVoteOncePerCorePoint) {
+  const Predictor p(model_);
+  const data::SileaneDataset ds(data_);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> ux(-0.1f, 0.1f), uy(-0.075f, 0.075f);
+  cloud::PointCloud pc;
+  for (int i = 0; i < 100; ++i) pc.points.emplace_back(ux(rng), uy(rng), 0.7f);
+  PredictOptions o = permissive();
+  o.network_passes = 1;
+  o.tiles = 2;
+  o.tile_margin = 0.01;
+  const auto r = p.predict_cloud(pc, ds.camera(), o);
+  auto less = [](const Vec3f& a, const Vec3f& b) {
+    return std::tie(a.x(), a.y(), a.z()) < std::tie(b.x(), b.y(), b.z());
+  };
+  std::vector<Vec3f> kept(r.points.begin(), r.points.end()), all(pc.points.begin(), pc.points.end());
+  std::sort(kept.begin(), kept.end(), less);
+  kept.erase(std::unique(kept.begin(), kept.end()), kept.end());
+  std::sort(all.begin(), all.end(), less);
+  EXPECT_EQ(kept, all);
+  EXPECT_GE(r.points.size(), pc.size());
+  EXPECT_LE(r.points.size(), 4 * 64u);
+  // Windows of the whole cloud: 4 samples of 64, each keeping its core's
+  // points only — far fewer votes than the 256 drawn.
+  o.tile_margin = 1.0;
+  const auto w = p.predict_cloud(pc, ds.camera(), o);
+  EXPECT_GT(w.points.size(), 64u / 2);
+  EXPECT_LT(w.points.size(), 2 * 64u);
+  PredictOptions bad = o;
+  bad.tiles = 9;
+  EXPECT_THROW(p.predict_cloud(pc, ds.camera(), bad), Error);
+  bad = o;
+  bad.tile_margin = -1;
+  EXPECT_THROW(p.predict_cloud(pc, ds.camera(), bad), Error);
 }
 
 TEST_F(InferTest, ConfidenceHeadGivesProbabilitiesThatSelectionUses) {

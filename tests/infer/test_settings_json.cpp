@@ -34,7 +34,7 @@ TEST(SettingsJson, EveryKeySetsItsField) {
                   {"bandwidth", 0.012},           {"passes", 3},       {"score", "visibility"},
                   {"confidence_select", 0.25},    {"min_confidence", 0.1}, {"icp", true},
                   {"icp_starts", 5},              {"icp_accept", "cost"},
-                  {"icp_crop", "sphere"}};
+                  {"icp_crop", "sphere"},         {"tiles", 3},        {"tile_margin", 0.04}};
   ASSERT_EQ(j.size(), pprnet::infer::settings_keys().size()) << "a key without a test";
   std::vector<std::string> applied;
   const PredictOptions o = pprnet::infer::apply_options_json(j, PredictOptions(), "t", {}, {}, &applied);
@@ -50,6 +50,8 @@ TEST(SettingsJson, EveryKeySetsItsField) {
   EXPECT_EQ(o.icp_starts, 5);
   EXPECT_EQ(o.icp_accept, pprnet::infer::IcpAccept::kCost);
   EXPECT_EQ(o.icp_crop, pprnet::infer::IcpCrop::kSphere);
+  EXPECT_EQ(o.tiles, 3);
+  EXPECT_DOUBLE_EQ(o.tile_margin, 0.04);
   EXPECT_EQ(applied, pprnet::infer::settings_keys());
   EXPECT_EQ(pprnet::infer::settings_as_flags({"min_bin_freq", "score"}, o),
             "--min-bin-freq 5 --score visibility");
@@ -74,6 +76,8 @@ TEST(SettingsJson, ToJsonRoundTripsEveryKey) {
     o.icp_starts = std::uniform_int_distribution<int>(1, pprnet::infer::kMaxIcpStarts)(rng);
     o.icp_accept = trial % 3 == 0 ? pprnet::infer::IcpAccept::kCost : pprnet::infer::IcpAccept::kInliers;
     o.icp_crop = trial % 5 < 2 ? pprnet::infer::IcpCrop::kSphere : pprnet::infer::IcpCrop::kMembers;
+    o.tiles = std::uniform_int_distribution<int>(1, 8)(rng);
+    o.tile_margin = std::uniform_real_distribution<double>(0, 0.2)(rng);
     const json j = pprnet::infer::settings_to_json(o);
     ASSERT_EQ(j.size(), pprnet::infer::settings_keys().size());
     const PredictOptions b = pprnet::infer::apply_options_json(j, PredictOptions(), "t");
@@ -89,6 +93,8 @@ TEST(SettingsJson, ToJsonRoundTripsEveryKey) {
     EXPECT_EQ(b.icp_starts, o.icp_starts);
     EXPECT_EQ(b.icp_accept, o.icp_accept);
     EXPECT_EQ(b.icp_crop, o.icp_crop);
+    EXPECT_EQ(b.tiles, o.tiles);
+    EXPECT_EQ(b.tile_margin, o.tile_margin);
   }
   PredictOptions o;
   o.visibility_threshold = 0.35f;
@@ -114,6 +120,9 @@ TEST(SettingsJson, BadValuesAreOneErrorNamingSourceAndKey) {
       {{{"min_bin_freq", 0}}, "min_bin_freq 0"},
       {{{"bandwidth", -1}}, "bandwidth -1"},
       {{{"passes", 65}}, "passes 65"},
+      {{{"tiles", 0}}, "tiles 0 is not an integer in [1, 8]"},
+      {{{"tiles", 2.5}}, "tiles 2.5"},
+      {{{"tile_margin", -0.01}}, "tile_margin -0.01"},
       {{{"score", "best"}}, "score \"best\" is not one of"},
       {{{"score", 1}}, "score 1"},
       {{{"confidence_select", 1.5}}, "confidence_select 1.5 is not a fraction in (0, 1]"},

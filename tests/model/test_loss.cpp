@@ -220,6 +220,66 @@ TEST(Loss, BackgroundPointsAndEmptyScenesAreHandled) {
   EXPECT_NEAR(L.semantic.item<double>(), 0.0, 1e-12);
 }
 
+// Input-only points (weight 0, class −1: tiled training's margin) add
+// nothing: whatever the network predicts for them, every term is the loss of
+// the other points alone; with weights 1 the loss is the unweighted one.
+TEST(Loss, PointsOfWeightZeroAddNothing) {
+  std::mt19937_64 rng(9);
+  for (int64_t nc : {1, 2}) {
+    const std::vector<ClassSymmetry> classes =
+        nc == 1 ? std::vector<ClassSymmetry>{finite({Mat3::Identity()}, Vec3(0.02, 0.03, 0.04))}
+                : std::vector<ClassSymmetry>{finite({Mat3::Identity()}, Vec3(0.02, 0.03, 0.04)),
+                                             revolution(0.03, false)};
+    LossTargets t = random_targets(nc, rng);
+    const NetOutput p = random_prediction(t, nc, rng);
+    LossOptions lo;
+    lo.class_balance = 0;
+    t.point_weights = torch::ones({B, N});
+    const LossTerms ones = compute_loss(p, t, classes, lo);
+    t.point_weights = torch::Tensor();
+    const LossTerms none = compute_loss(p, t, classes, lo);
+    EXPECT_NEAR(ones.total.item<double>(), none.total.item<double>(), 1e-5);
+
+    // The last 20 points of each cloud become input only; the same loss as
+    // the first 30 alone, whatever is predicted for the 20.
+    const int64_t keep = 30;
+    LossTargets w = t;
+    w.class_ids = t.class_ids.clone();
+    w.class_ids.index_put_({torch::indexing::Slice(), torch::indexing::Slice(keep, N)}, -1);
+    w.point_weights = torch::ones({B, N});
+    w.point_weights.index_put_({torch::indexing::Slice(), torch::indexing::Slice(keep, N)}, 0.0);
+    auto head = [&](const torch::Tensor& x) { return x.narrow(1, 0, keep).contiguous(); };
+    LossTargets cut;
+    cut.centres = head(t.centres);
+    cut.rotations = head(t.rotations);
+    cut.visibility = head(t.visibility);
+    cut.class_ids = head(t.class_ids);
+    NetOutput pc;
+    pc.centres = head(p.centres);
+    pc.rotations = head(p.rotations);
+    pc.visibility = head(p.visibility);
+    if (nc > 1) pc.logits = head(p.logits);
+    const LossTerms a = compute_loss(p, w, classes, lo), b = compute_loss(pc, cut, classes, lo);
+    NetOutput q = p;
+    q.visibility = p.visibility.clone();
+    q.visibility.index_put_({torch::indexing::Slice(), torch::indexing::Slice(keep, N)}, 50.0);
+    q.centres = p.centres.clone();
+    q.centres.index_put_({torch::indexing::Slice(), torch::indexing::Slice(keep, N)}, 9.0);
+    const LossTerms c = compute_loss(q, w, classes, lo);
+    for (const auto& [x, y] : {std::pair{a.total, b.total}, std::pair{a.visibility, b.visibility},
+                               std::pair{a.translation, b.translation},
+                               std::pair{a.rotation, b.rotation}, std::pair{c.total, a.total}})
+      EXPECT_NEAR(x.item<double>(), y.item<double>(), 1e-5 * (1 + std::abs(y.item<double>())));
+    // Without the weights the margin's visibility counts (label vs 50).
+    LossTargets unweighted = w;
+    unweighted.point_weights = torch::Tensor();
+    EXPECT_GT(compute_loss(q, unweighted, classes, lo).visibility.item<double>(),
+              10 * a.visibility.item<double>());
+    w.point_weights = torch::ones({B, N + 1});
+    EXPECT_THROW(compute_loss(p, w, classes, lo), Error);
+  }
+}
+
 /// n points of one scene, all visible: the first n0 of class 0, each 1 cm
 /// off on x; the rest class 1, exact. Two classes (finite, revolution).
 struct TwoClassCase {

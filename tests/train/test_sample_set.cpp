@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <unistd.h>
 
@@ -68,6 +69,57 @@ TEST_F(SampleSetCrop, EmptyBinSamplesKeepSomeBackgroundOracleNone) {
   // The empty-bin crop removes most of the bin: the parts' share of the
   // sampled points is several times that of an uncropped sample.
   EXPECT_GT(total - bg_empty, 2 * (total - bg_none)) << bg_empty << " vs " << bg_none;
+}
+
+// Tiled training: a sample is drawn from a window a quarter of the scene's
+// area plus margins, and the points outside its core are input only.
+TEST_F(SampleSetCrop, TiledSamplesComeFromAWindowWithItsMarginInputOnly) {
+  const std::string data = (root_ / "data").string();
+  SampleSetOptions o = opts(cloud::CropKind::OracleSegmentation);
+  const SampleSet whole(data, (root_ / "c").string(), o);
+  o.tiles = 2;
+  o.tile_margin = 0.005;
+  const SampleSet tiled(data, (root_ / "c").string(), o);
+  EXPECT_EQ(tiled.cache_dir(), whole.cache_dir());  // applied per sample, not cached
+  EXPECT_DOUBLE_EQ(tiled.tile_margin(), 0.005);
+  auto extent = [](const cloud::Sample& s) {
+    float x0 = 1e9f, x1 = -1e9f, y0 = 1e9f, y1 = -1e9f;
+    for (const auto& p : s.xyz) {
+      x0 = std::min(x0, p.x()), x1 = std::max(x1, p.x());
+      y0 = std::min(y0, p.y()), y1 = std::max(y1, p.y());
+    }
+    return (x1 - x0) * (y1 - y0);
+  };
+  size_t ignored = 0, labelled = 0;
+  for (size_t i = 0; i < tiled.size(); ++i) {
+    const cloud::Sample a = whole.get(i, 3, nullptr), b = tiled.get(i, 3, nullptr);
+    ASSERT_EQ(b.num_points(), 256u);
+    EXPECT_LT(extent(b), 0.8 * extent(a));
+    for (size_t k = 0; k < a.num_points(); ++k)
+      EXPECT_NE(a.instance[k], cloud::kIgnoredInstance);
+    for (size_t k = 0; k < b.num_points(); ++k) {
+      ignored += b.instance[k] == cloud::kIgnoredInstance ? 1 : 0;
+      labelled += b.instance[k] >= 0 ? 1 : 0;
+    }
+  }
+  EXPECT_GT(ignored, 0u);
+  EXPECT_GT(labelled, 0u);
+  // A margin of a micrometre: the window is the core, nothing is input only.
+  o.tile_margin = 1e-6;
+  const SampleSet thin(data, (root_ / "c").string(), o);
+  size_t thin_ignored = 0;
+  for (size_t i = 0; i < thin.size(); ++i) {
+    const cloud::Sample b = thin.get(i, 3, nullptr);
+    for (size_t k = 0; k < b.num_points(); ++k)
+      thin_ignored += b.instance[k] == cloud::kIgnoredInstance ? 1 : 0;
+  }
+  EXPECT_LE(thin_ignored, 2u);
+  // The default margin is half the largest diameter (10 × the threshold).
+  o.tile_margin = 0;
+  const SampleSet dflt(data, (root_ / "c").string(), o);
+  EXPECT_NEAR(dflt.tile_margin(), 5 * whole.poseutils()[0].distance_threshold, 1e-12);
+  o.tiles = 0;
+  EXPECT_THROW(SampleSet(data, (root_ / "c").string(), o), Error);
 }
 
 TEST_F(SampleSetCrop, MissingEmptyBinImagesAreAnErrorNotAFallBack) {

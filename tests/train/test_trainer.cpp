@@ -355,6 +355,31 @@ TEST_F(TrainerTest, TwoUninterruptedRunsGiveTheSameWeights) {
   EXPECT_EQ(worst, 0.0) << "largest weight difference between two identical runs";
 }
 
+// Tiled training: the windows reach the steps (other weights than the
+// whole-scene run of the same seed), the loss stays finite, and the
+// checkpoint records the tiles and the margin used.
+TEST_F(TrainerTest, TiledTrainingTrainsOnWindowsAndRecordsThem) {
+  auto run = [&](const std::string& name, int tiles) {
+    TrainOptions o = options(name);
+    o.max_steps = 3;
+    o.samples.tiles = tiles;
+    const TrainReport r = train(o);
+    EXPECT_TRUE(std::isfinite(r.last_train_loss));
+    return model::load_model(o.out_dir + "/last.ckpt");
+  };
+  auto whole = run("run_whole", 1);
+  auto tiled = run("run_tiled", 2);
+  EXPECT_EQ(whole.meta.value("tiles", 0), 1);
+  EXPECT_EQ(tiled.meta.value("tiles", 0), 2);
+  EXPECT_GT(tiled.meta.value("tile_margin", 0.0), 0.0);
+  const auto pa = whole.net->named_parameters();
+  const auto pb = tiled.net->named_parameters();
+  double worst = 0;
+  for (const auto& kv : pa)
+    worst = std::max(worst, (kv.value() - pb[kv.key()]).abs().max().item<double>());
+  EXPECT_GT(worst, 0.0);
+}
+
 TEST_F(TrainerTest, NonFiniteLossStopsNamingTheStep) {
   TrainOptions o = options("run_nan");
   o.w_translation = std::nan("");

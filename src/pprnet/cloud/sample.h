@@ -34,6 +34,11 @@ struct InstanceLabel {
   int64_t num_points = 0;      ///< points of the instance in the full cloud (before resampling)
 };
 
+/// Sample::instance of a point that is input only: it is seen by the network
+/// but has no loss term (tiled training's margin, train/sample_set.h). Never
+/// cached (read_sample accepts −1 … M − 1 only).
+constexpr int32_t kIgnoredInstance = -2;
+
 struct Sample {
   PointSet xyz;                   ///< the N points (camera frame, metres)
   std::vector<int32_t> instance;  ///< [N]

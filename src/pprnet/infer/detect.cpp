@@ -121,6 +121,10 @@ void PredictOptions::validate() const {
   PPRNET_CHECK(num_points >= 0, "PredictOptions.num_points must be >= 0, got {}", num_points);
   PPRNET_CHECK(network_passes >= 1 && network_passes <= 64,
                "PredictOptions.network_passes must be in [1, 64], got {}", network_passes);
+  PPRNET_CHECK(tiles >= 1 && tiles <= 8, "PredictOptions.tiles must be in [1, 8], got {}", tiles);
+  PPRNET_CHECK(std::isfinite(tile_margin) && tile_margin >= 0,
+               "PredictOptions.tile_margin must be >= 0 metres (0 = half the diameter), got {}",
+               tile_margin);
   PPRNET_CHECK(icp_starts >= 1 && icp_starts <= kMaxIcpStarts,
                "PredictOptions.icp_starts must be in [1, {}], got {}", kMaxIcpStarts, icp_starts);
   PPRNET_CHECK(icp_options.inlier_distance > 0 && icp_options.min_correspondence_distance > 0 &&

@@ -207,6 +207,15 @@ struct PredictOptions {
   /// 0.408 / 0.415 / 0.416 for 1 / 2 / 3 / 4 / 6 passes, at 1 / 2 / 3 / 4 / 6
   /// × the network time.
   int64_t network_passes = 4;
+  /// Tiled sampling (predictor.h only; cloud/tiles.h): each pass cuts the
+  /// cloud's x–y extent into tiles × tiles cores, runs the network on
+  /// num_points points drawn from each core grown by `tile_margin`, and lets
+  /// only the core's points vote — a denser view of the bin at tiles² × the
+  /// network time. 1 = the whole cloud per sample (the default).
+  int tiles = 1;
+  /// Metres each core is grown by; 0 = half the largest class diameter (a
+  /// part whose points lie in the core is then seen whole).
+  double tile_margin = 0;
 
   /// Throws pprnet::Error naming the first invalid field.
   void validate() const;

@@ -1,5 +1,6 @@
 #include "pprnet/infer/predictor.h"
 
+#include "pprnet/cloud/tiles.h"
 #include "pprnet/core/error.h"
 #include "pprnet/core/stopwatch.h"
 #include "pprnet/core/log.h"
@@ -11,6 +12,8 @@
 #include <torch/torch.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <mutex>
 
@@ -18,6 +21,25 @@ namespace pprnet::infer {
 namespace {
 
 namespace fs = std::filesystem;
+
+// The predictions of the points whose `keep` is 1, in order.
+NetworkPredictions keep_points(NetworkPredictions in, const std::vector<uint8_t>& keep) {
+  PPRNET_CHECK(static_cast<int64_t>(keep.size()) == in.size(), "keep_points: {} flags for {} points",
+               keep.size(), in.size());
+  NetworkPredictions out;
+  auto pick = [&](const auto& v, auto& o, size_t width) {
+    if (v.empty()) return;
+    for (size_t i = 0; i < keep.size(); ++i)
+      if (keep[i]) o.insert(o.end(), v.begin() + i * width, v.begin() + (i + 1) * width);
+  };
+  pick(in.points, out.points, 1);
+  pick(in.centres, out.centres, 3);
+  pick(in.rotations, out.rotations, 9);
+  pick(in.visibility, out.visibility, 1);
+  pick(in.classes, out.classes, 1);
+  pick(in.confidence, out.confidence, 1);
+  return out;
+}
 
 }  // namespace
 
@@ -180,17 +202,42 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
               dropped, cloud::kMaxPointCoordinate);
   const int64_t n =
       options.num_points > 0 ? options.num_points : static_cast<int64_t>(impl_->config.npoints);
-  // network_passes samples of n points (seeds seed, seed + 1, ...), one batch.
+  // network_passes samples of n points (seeds seed, seed + 1, ...), one batch;
+  // with tiles, one sample per tile and pass, drawn from the tile's window.
   const int64_t passes = options.network_passes;
   PointSet net_points;
+  std::vector<uint8_t> votes;  // tiled: 1 where the sampled point lies in its tile's core
+  int64_t samples = 0;
   if (!pc.empty()) {
-    net_points.reserve(static_cast<size_t>(passes * n));
-    for (int64_t k = 0; k < passes; ++k) {
-      const PointSet s = cloud::gather(
-          pc.points, cloud::resample_indices(pc.points, static_cast<size_t>(n),
-                                             cloud::Resample::Random,
-                                             options.seed + static_cast<uint64_t>(k)));
-      net_points.insert(net_points.end(), s.begin(), s.end());
+    if (options.tiles == 1) {
+      net_points.reserve(static_cast<size_t>(passes * n));
+      for (int64_t k = 0; k < passes; ++k) {
+        const PointSet s = cloud::gather(
+            pc.points, cloud::resample_indices(pc.points, static_cast<size_t>(n),
+                                               cloud::Resample::Random,
+                                               options.seed + static_cast<uint64_t>(k)));
+        net_points.insert(net_points.end(), s.begin(), s.end());
+      }
+      samples = passes;
+    } else {
+      double margin = options.tile_margin;
+      if (margin <= 0)
+        for (const auto& c : impl_->classes) margin = std::max(margin, 0.5 * c.diameter);
+      const auto tiles = cloud::make_tiles(pc.points, options.tiles, margin);
+      for (int64_t k = 0; k < passes; ++k)
+        for (size_t t = 0; t < tiles.size(); ++t) {
+          const auto& tile = tiles[t];
+          PointSet wp = cloud::gather(pc.points, tile.window);
+          const auto idx = cloud::resample_indices(
+              wp, static_cast<size_t>(n), cloud::Resample::Random,
+              options.seed + static_cast<uint64_t>(k * static_cast<int64_t>(tiles.size()) +
+                                                   static_cast<int64_t>(t)));
+          for (int32_t i : idx) {
+            net_points.push_back(wp[static_cast<size_t>(i)]);
+            votes.push_back(tile.in_core[static_cast<size_t>(i)]);
+          }
+          ++samples;
+        }
     }
   }
   const double pre_ms = t0.ms();
@@ -199,13 +246,19 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
   double net_ms = 0;
   if (!net_points.empty()) {
     t0.reset();
-    np = run_network(net_points, passes);
+    np = run_network(net_points, samples);
     net_ms = t0.ms();
   }
-  // Every pass votes: the cluster sizes scale with the passes.
+  // Every pass votes: the cluster sizes scale with the votes per point of
+  // the cloud, `passes` untiled; tiled, the core points' votes over n.
+  double scale = static_cast<double>(passes);
+  if (!votes.empty()) {
+    np = keep_points(std::move(np), votes);
+    scale = static_cast<double>(np.size()) / static_cast<double>(n);
+  }
   PredictOptions o = options;
-  o.min_members *= passes;
-  o.min_bin_freq *= static_cast<int>(passes);
+  o.min_members = std::max<int64_t>(1, std::llround(static_cast<double>(o.min_members) * scale));
+  o.min_bin_freq = std::max(1, static_cast<int>(std::lround(o.min_bin_freq * scale)));
   // ICP fits to the whole (cropped) cloud, not only the network's N points.
   PredictResult r = detect_instances(np.view(), impl_->classes, camera, o, &pc.points);
   r.cloud_points = static_cast<int64_t>(pc.size());

@@ -90,6 +90,22 @@ const std::vector<Key>& keys() {
        },
        [](const PredictOptions& o) { return fmt::format("{}", o.network_passes); },
        [](const PredictOptions& o) { return json(o.network_passes); }},
+      {"tiles",
+       [](const json& v, PredictOptions& o) {
+         if (!v.is_number_integer() || v.get<int64_t>() < 1 || v.get<int64_t>() > 8)
+           throw std::invalid_argument("is not an integer in [1, 8]");
+         o.tiles = v.get<int>();
+       },
+       [](const PredictOptions& o) { return fmt::format("{}", o.tiles); },
+       [](const PredictOptions& o) { return json(o.tiles); }},
+      {"tile_margin",
+       [](const json& v, PredictOptions& o) {
+         if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < 0)
+           throw std::invalid_argument("is not a number of metres >= 0 (0: half the diameter)");
+         o.tile_margin = v.get<double>();
+       },
+       [](const PredictOptions& o) { return fmt::format("{}", o.tile_margin); },
+       [](const PredictOptions& o) { return json(o.tile_margin); }},
       named_key("score", &PredictOptions::score, cluster::find_instance_score,
                 cluster::instance_score_names),
       {"confidence_select",

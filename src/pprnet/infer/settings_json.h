@@ -10,7 +10,7 @@
 // Keys (JSON name → PredictOptions field; the CLI flag is the name with '-'):
 //   visibility_threshold (number), min_members (integer ≥ 1), min_bin_freq
 //   (integer ≥ 1), bandwidth (metres ≥ 0), passes (integer 1…64 →
-//   network_passes), score ("agreement" | "visibility" | "confidence"),
+//   network_passes), tiles (integer 1…8), tile_margin (metres ≥ 0), score ("agreement" | "visibility" | "confidence"),
 //   confidence_select (fraction in (0, 1] → confidence_fraction),
 //   min_confidence ([0, 1]), icp (bool), icp_starts (1…7), icp_crop
 //   ("members" | "sphere"), icp_accept ("inliers" | "cost").

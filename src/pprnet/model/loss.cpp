@@ -173,7 +173,14 @@ LossTerms compute_loss(const NetOutput& pred, const LossTargets& target,
   }
   L.rotation = rot_sum / wsum * o.rotation_weight;
 
-  L.visibility = (pred.visibility.reshape({M}) - vis).abs().mean() * o.visibility_weight;
+  const torch::Tensor vis_err = (pred.visibility.reshape({M}) - vis).abs();
+  if (target.point_weights.defined()) {
+    check(target.point_weights, {B, N}, "point_weights");
+    const torch::Tensor pw = target.point_weights.reshape({M}).to(pred.centres.device(), dtype);
+    L.visibility = (vis_err * pw).sum() / pw.sum().clamp_min(1e-12) * o.visibility_weight;
+  } else {
+    L.visibility = vis_err.mean() * o.visibility_weight;
+  }
   L.total = L.translation + L.rotation + L.visibility;
 
   if (nc > 1) {

@@ -93,6 +93,11 @@ struct LossTargets {
   /// (excluded from the pose and semantic terms). May be undefined when
   /// there is one class (every point class 0).
   torch::Tensor class_ids;
+  /// Optional [B, N] per-point weight of the visibility term (its mean is
+  /// then Σ weight·|Δ| / Σ weight); 0 marks an input-only point, which must
+  /// also have class −1 (no pose, semantic or confidence term). Undefined:
+  /// every point weighs 1.
+  torch::Tensor point_weights;
 };
 
 /// Weighted terms (each already multiplied by its weight); total = their sum.

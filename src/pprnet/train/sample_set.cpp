@@ -1,5 +1,6 @@
 #include "pprnet/train/sample_set.h"
 
+#include "pprnet/cloud/tiles.h"
 #include "pprnet/core/error.h"
 #include "pprnet/core/log.h"
 #include "pprnet/core/progress.h"
@@ -7,6 +8,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <filesystem>
 #include <mutex>
 #include <thread>
@@ -53,6 +55,12 @@ SampleSet::SampleSet(const std::string& dataset_dir, const std::string& cache_ro
   class_names_ = ds.class_names();
   num_classes_ = ds.num_classes();
   for (int c = 0; c < num_classes_; ++c) poseutils_.push_back(ds.poseutils(c));
+  PPRNET_CHECK(opts.tiles >= 1 && opts.tiles <= 8, "tiles must be in [1, 8], got {}", opts.tiles);
+  PPRNET_CHECK(std::isfinite(opts.tile_margin) && opts.tile_margin >= 0,
+               "tile_margin must be >= 0 metres (0 = half the diameter), got {}", opts.tile_margin);
+  tile_margin_ = opts.tile_margin;
+  if (tile_margin_ <= 0)
+    for (const auto& pu : poseutils_) tile_margin_ = std::max(tile_margin_, 5.0 * pu.distance_threshold);
 
   cache_dir_ = (fs::path(cache_root) / cache_key(opts)).string();
   std::error_code ec;
@@ -147,7 +155,14 @@ cloud::Sample subsample(const cloud::Sample& s, size_t n, uint64_t seed) {
   const size_t N = s.num_points();
   PPRNET_CHECK(N > 0, "cannot subsample an empty sample");
   std::vector<Vec3f> dummy(N);  // resample_indices only needs the count for Random
-  const auto idx = cloud::resample_indices(dummy, n, cloud::Resample::Random, seed);
+  return subsample_indices(s, cloud::resample_indices(dummy, n, cloud::Resample::Random, seed));
+}
+
+cloud::Sample subsample_indices(const cloud::Sample& s, const std::vector<int32_t>& idx) {
+  const size_t n = idx.size();
+  for (int32_t i : idx)
+    PPRNET_CHECK(i >= 0 && static_cast<size_t>(i) < s.num_points(),
+                 "subsample: index {} outside the sample's {} points", i, s.num_points());
   cloud::Sample o;
   o.instances = s.instances;
   o.xyz.resize(n);
@@ -170,7 +185,18 @@ cloud::Sample subsample(const cloud::Sample& s, size_t n, uint64_t seed) {
 
 cloud::Sample SampleSet::get(size_t i, uint64_t seed, const cloud::AugmentOptions* augment) const {
   PPRNET_CHECK(i < files_.size(), "sample index {} out of range ({} samples)", i, files_.size());
-  cloud::Sample s = subsample(cloud::read_sample(files_[i]), opts_.num_points, seed);
+  cloud::Sample s = cloud::read_sample(files_[i]);
+  if (opts_.tiles > 1) {
+    // Points outside the window's core are context only, as at inference
+    // (their votes are dropped there): no loss on them.
+    const auto w = cloud::random_window(s.xyz, opts_.tiles, tile_margin_, seed ^ 0x5DEECE66Dull);
+    if (!w.indices.empty()) {
+      s = subsample_indices(s, w.indices);
+      for (size_t k = 0; k < w.in_core.size(); ++k)
+        if (!w.in_core[k]) s.instance[k] = cloud::kIgnoredInstance;
+    }
+  }
+  s = subsample(s, opts_.num_points, seed);
   if (augment) cloud::augment(s, *augment, seed ^ 0xA5A5A5A5ull);
   return s;
 }

@@ -48,6 +48,18 @@ struct SampleSetOptions {
   double reference_margin = 0.002;  ///< least margin (cloud::empty_bin_crop)
   double reference_sigmas = 2.0;    ///< margin = max(least, this × measured noise)
   int reference_median_radius = 2;  ///< cloud::empty_bin_reference
+  /// Tiled training (cloud/tiles.h, matching PredictOptions::tiles): each
+  /// sample is drawn from a random window shaped like a tiles × tiles tiling
+  /// of the cached points (cloud::random_window), so the network learns the
+  /// denser view that tiled inference shows it; the points outside the
+  /// window's core are input only (instance cloud::kIgnoredInstance: no
+  /// loss), as their votes are dropped at inference. 1 = the whole scene.
+  /// Applied per sample (not cached); cache_points must then hold
+  /// num_points within a window (≈ 1/tiles² + its margins of them).
+  int tiles = 1;
+  /// Metres a tile's core is grown by; 0 = half the largest class diameter
+  /// (10 × poseutils distance_threshold), as inference's default.
+  double tile_margin = 0;
 };
 
 /// One dataset folder, preprocessed.
@@ -66,6 +78,8 @@ class SampleSet {
   /// poseutils of each class, read from the dataset.
   const std::vector<PoseUtils>& poseutils() const { return poseutils_; }
   const std::vector<std::string>& class_names() const { return class_names_; }
+  /// The tile margin in use (SampleSetOptions::tile_margin, resolved).
+  double tile_margin() const { return tile_margin_; }
 
   /// Sample i with `num_points` points drawn from the cached ones
   /// (deterministic in `seed`), augmented when `augment` is not null.
@@ -81,6 +95,7 @@ class SampleSet {
   std::vector<PoseUtils> poseutils_;
   std::vector<std::string> class_names_;
   int num_classes_ = 1;
+  double tile_margin_ = 0;
 };
 
 /// True when scene `scene` is one of the uncropped share (see
@@ -91,5 +106,8 @@ bool scene_is_uncropped(const std::string& scene, uint64_t seed, double fraction
 /// Picks `n` of the sample's points (deterministic in `seed`; repeats when
 /// the sample has fewer).
 cloud::Sample subsample(const cloud::Sample& s, size_t n, uint64_t seed);
+/// The sample's points `idx` (in that order, repeats allowed); pprnet::Error
+/// for an index outside it.
+cloud::Sample subsample_indices(const cloud::Sample& s, const std::vector<int32_t>& idx);
 
 }  // namespace pprnet::train

@@ -62,6 +62,7 @@ std::vector<size_t> epoch_permutation(size_t n, uint64_t seed, int epoch) {
 
 struct Batch {
   torch::Tensor xyz, centres, rotations, visibility, class_ids;
+  torch::Tensor weights;  ///< [B, N] 0 for input-only points; undefined when there are none
 };
 
 Batch make_batch(const std::vector<cloud::Sample>& samples) {
@@ -82,6 +83,11 @@ Batch make_batch(const std::vector<cloud::Sample>& samples) {
     std::copy(s.visibility.begin(), s.visibility.end(), b.visibility[i].data_ptr<float>());
     int64_t* c = b.class_ids[i].data_ptr<int64_t>();
     for (int64_t k = 0; k < N; ++k) c[k] = s.instance[k] < 0 ? -1 : s.class_id[k];
+    for (int64_t k = 0; k < N; ++k) {
+      if (s.instance[k] != cloud::kIgnoredInstance) continue;
+      if (!b.weights.defined()) b.weights = torch::ones({B, N}, torch::kFloat32);
+      b.weights.data_ptr<float>()[i * N + k] = 0.0f;
+    }
   }
   return b;
 }
@@ -175,6 +181,7 @@ torch::Tensor batch_loss(const model::NetOutput& out, const Batch& b,
     t.rotations = b.rotations.narrow(0, i, 1);
     t.visibility = b.visibility.narrow(0, i, 1);
     t.class_ids = b.class_ids.narrow(0, i, 1);
+    if (b.weights.defined()) t.point_weights = b.weights.narrow(0, i, 1);
     const model::LossTerms lt = model::compute_loss(out.sample(i), t, classes, lo);
     terms.add(lt, 1.0 / static_cast<double>(B));
     total = total.defined() ? total + lt.total : lt.total;
@@ -447,7 +454,8 @@ TrainReport train(const TrainOptions& o) {
                 {"best_loss", std::isfinite(best_loss) ? json(best_loss) : json(nullptr)},
                 {"classes", class_meta},
                 {"data", o.data_dir}, {"preset", cfg.preset}, {"seed", o.seed},
-                {"world_size", W}};
+                {"world_size", W}, {"tiles", o.samples.tiles},
+                {"tile_margin", train_set.tile_margin()}};
   };
 
   // Producer of step s's local batch.
