@@ -497,6 +497,10 @@ TEST_F(InferTest, TilesVoteOncePerCorePoint) {
   bad = o;
   bad.tile_margin = -1;
   EXPECT_THROW(p.predict_cloud(pc, ds.camera(), bad), Error);
+  bad = o;
+  bad.tiles = 8;
+  bad.network_passes = 5;  // 320 samples of the network in one batch
+  EXPECT_THROW(p.predict_cloud(pc, ds.camera(), bad), Error);
 }
 
 TEST_F(InferTest, ConfidenceHeadGivesProbabilitiesThatSelectionUses) {

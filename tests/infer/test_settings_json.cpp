@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -76,7 +77,9 @@ TEST(SettingsJson, ToJsonRoundTripsEveryKey) {
     o.icp_starts = std::uniform_int_distribution<int>(1, pprnet::infer::kMaxIcpStarts)(rng);
     o.icp_accept = trial % 3 == 0 ? pprnet::infer::IcpAccept::kCost : pprnet::infer::IcpAccept::kInliers;
     o.icp_crop = trial % 5 < 2 ? pprnet::infer::IcpCrop::kSphere : pprnet::infer::IcpCrop::kMembers;
-    o.tiles = std::uniform_int_distribution<int>(1, 8)(rng);
+    // Within the batch limit: passes × tiles² ≤ 256.
+    const int max_tiles = static_cast<int>(std::sqrt(256.0 / static_cast<double>(o.network_passes)));
+    o.tiles = std::uniform_int_distribution<int>(1, std::min(8, max_tiles))(rng);
     o.tile_margin = std::uniform_real_distribution<double>(0, 0.2)(rng);
     const json j = pprnet::infer::settings_to_json(o);
     ASSERT_EQ(j.size(), pprnet::infer::settings_keys().size());
@@ -123,6 +126,7 @@ TEST(SettingsJson, BadValuesAreOneErrorNamingSourceAndKey) {
       {{{"tiles", 0}}, "tiles 0 is not an integer in [1, 8]"},
       {{{"tiles", 2.5}}, "tiles 2.5"},
       {{{"tile_margin", -0.01}}, "tile_margin -0.01"},
+      {{{"passes", 64}, {"tiles", 3}}, "576 network samples per scene; at most 256"},
       {{{"score", "best"}}, "score \"best\" is not one of"},
       {{{"score", 1}}, "score 1"},
       {{{"confidence_select", 1.5}}, "confidence_select 1.5 is not a fraction in (0, 1]"},

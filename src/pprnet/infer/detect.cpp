@@ -122,6 +122,10 @@ void PredictOptions::validate() const {
   PPRNET_CHECK(network_passes >= 1 && network_passes <= 64,
                "PredictOptions.network_passes must be in [1, 64], got {}", network_passes);
   PPRNET_CHECK(tiles >= 1 && tiles <= 8, "PredictOptions.tiles must be in [1, 8], got {}", tiles);
+  PPRNET_CHECK(network_passes * tiles * tiles <= kMaxNetworkSamples,
+               "PredictOptions: {} passes x {} x {} tiles = {} network samples per scene; at most "
+               "{} (fewer passes or tiles)",
+               network_passes, tiles, tiles, network_passes * tiles * tiles, kMaxNetworkSamples);
   PPRNET_CHECK(std::isfinite(tile_margin) && tile_margin >= 0,
                "PredictOptions.tile_margin must be >= 0 metres (0 = half the diameter), got {}",
                tile_margin);

@@ -213,6 +213,9 @@ struct PredictOptions {
   /// only the core's points vote — a denser view of the bin at tiles² × the
   /// network time. 1 = the whole cloud per sample (the default).
   int tiles = 1;
+  /// network_passes × tiles² may not exceed this (one batch of that many
+  /// samples of num_points points).
+  static constexpr int64_t kMaxNetworkSamples = 256;
   /// Metres each core is grown by; 0 = half the largest class diameter (a
   /// part whose points lie in the core is then seen whole).
   double tile_margin = 0;
