@@ -237,15 +237,9 @@ void setup(CLI::App& root) {
                   "--num-points points and let all of them vote")
       ->check(CLI::Range(int64_t{1}, int64_t{64}))
       ->capture_default_str();
-  cmd->add_option("--tiles", c->opt.tiles,
-                  "Tiled sampling: cut the bin into NxN overlapping windows and run every pass "
-                  "on each (a denser view at N^2 x the network time; 1: the whole cloud)")
-      ->check(CLI::Range(1, 8))
-      ->capture_default_str();
-  cmd->add_option("--tile-margin", c->opt.tile_margin,
-                  "Metres each tile's core is grown by (0: half the largest part diameter)")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
+  pprnet::cli::add_tile_options(cmd, c->opt.tiles, c->opt.tile_margin,
+                                "Tiled sampling: cut the bin into NxN overlapping windows and run every pass "
+                                "on each (a denser view at N^2 x the network time; 1: the whole cloud)");
   cmd->add_option("--seed", c->opt.seed, "Resampling seed")
       ->check(pprnet::cli::seed_check())
       ->capture_default_str();

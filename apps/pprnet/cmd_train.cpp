@@ -69,15 +69,9 @@ void setup(CLI::App& root) {
                   "Points kept per preprocessed scene (each epoch draws the preset's count)")
       ->check(CLI::Range(int64_t{1}, pprnet::cli::kMaxPoints * 4))
       ->capture_default_str();
-  cmd->add_option("--tiles", o->samples.tiles,
-                  "Tiled training: draw each sample from a random window of the size an NxN "
-                  "tiling gives (for `predict --tiles N`; raise --cache-points to match)")
-      ->check(CLI::Range(1, 8))
-      ->capture_default_str();
-  cmd->add_option("--tile-margin", o->samples.tile_margin,
-                  "Metres a tile's core is grown by (0: half the largest part diameter)")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
+  pprnet::cli::add_tile_options(cmd, o->samples.tiles, o->samples.tile_margin,
+                                "Tiled training: draw each sample from a random window of the size an NxN "
+                                "tiling gives (for `predict --tiles N`; raise --cache-points to match)");
   cmd->add_flag("--ideal-depth", o->samples.use_ideal_depth, "Train on depth_gt (no sensor noise)");
   cmd->add_option("--workers", o->workers, "Data loader threads")
       ->check(CLI::Range(1, pprnet::cli::kMaxThreads))

@@ -56,6 +56,16 @@ inline CLI::Range scene_count() { return CLI::Range(int64_t{1}, kMaxScenes); }
 /// --threads (0: the default) and --workers.
 inline CLI::Range thread_count() { return CLI::Range(0, kMaxThreads); }
 
+/// --tiles and --tile-margin (docs/inference.md, "Tiled sampling"), for
+/// predict and train; `tiles_help` says what the tiles do there.
+inline void add_tile_options(CLI::App* cmd, int& tiles, double& margin, const std::string& tiles_help) {
+  cmd->add_option("--tiles", tiles, tiles_help)->check(CLI::Range(1, 8))->capture_default_str();
+  cmd->add_option("--tile-margin", margin,
+                  "Metres a tile's core is grown by (0: half the largest part diameter)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+}
+
 }  // namespace pprnet::cli
 
 #define PPRNET_CLI_CONCAT2(a, b) a##b

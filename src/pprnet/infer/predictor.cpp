@@ -224,10 +224,12 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
       if (margin <= 0)
         for (const auto& c : impl_->classes) margin = std::max(margin, 0.5 * c.diameter);
       const auto tiles = cloud::make_tiles(pc.points, options.tiles, margin);
+      std::vector<PointSet> window_points;  // each window's points, gathered once for every pass
+      for (const auto& tile : tiles) window_points.push_back(cloud::gather(pc.points, tile.window));
       for (int64_t k = 0; k < passes; ++k)
         for (size_t t = 0; t < tiles.size(); ++t) {
           const auto& tile = tiles[t];
-          PointSet wp = cloud::gather(pc.points, tile.window);
+          const PointSet& wp = window_points[t];
           const auto idx = cloud::resample_indices(
               wp, static_cast<size_t>(n), cloud::Resample::Random,
               options.seed + static_cast<uint64_t>(k * static_cast<int64_t>(tiles.size()) +

@@ -50,6 +50,31 @@ Key named_key(const char* name, E PredictOptions::*field,
           [field](const PredictOptions& o) { return json(std::string(to_string(o.*field))); }};
 }
 
+/// An integer field in [lo, hi]; shown as the number.
+template <class T>
+Key range_key(const char* name, T PredictOptions::*field, int64_t lo, int64_t hi) {
+  return {name,
+          [field, lo, hi](const json& v, PredictOptions& o) {
+            if (!v.is_number_integer() || v.get<int64_t>() < lo || v.get<int64_t>() > hi)
+              throw std::invalid_argument(fmt::format("is not an integer in [{}, {}]", lo, hi));
+            o.*field = static_cast<T>(v.get<int64_t>());
+          },
+          [field](const PredictOptions& o) { return fmt::format("{}", o.*field); },
+          [field](const PredictOptions& o) { return json(o.*field); }};
+}
+
+/// A length field in metres, finite and >= 0; `zero` says what 0 means.
+Key metres_key(const char* name, double PredictOptions::*field, const char* zero) {
+  return {name,
+          [field, zero](const json& v, PredictOptions& o) {
+            if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < 0)
+              throw std::invalid_argument(fmt::format("is not a number of metres >= 0 (0: {})", zero));
+            o.*field = v.get<double>();
+          },
+          [field](const PredictOptions& o) { return fmt::format("{}", o.*field); },
+          [field](const PredictOptions& o) { return json(o.*field); }};
+}
+
 const std::vector<Key>& keys() {
   static const std::vector<Key> k = {
       {"visibility_threshold",
@@ -74,38 +99,10 @@ const std::vector<Key>& keys() {
        },
        [](const PredictOptions& o) { return fmt::format("{}", o.min_bin_freq); },
        [](const PredictOptions& o) { return json(o.min_bin_freq); }},
-      {"bandwidth",
-       [](const json& v, PredictOptions& o) {
-         if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < 0)
-           throw std::invalid_argument("is not a number of metres >= 0 (0: from the diameter)");
-         o.bandwidth = v.get<double>();
-       },
-       [](const PredictOptions& o) { return fmt::format("{}", o.bandwidth); },
-       [](const PredictOptions& o) { return json(o.bandwidth); }},
-      {"passes",
-       [](const json& v, PredictOptions& o) {
-         if (!v.is_number_integer() || v.get<int64_t>() < 1 || v.get<int64_t>() > 64)
-           throw std::invalid_argument("is not an integer in [1, 64]");
-         o.network_passes = v.get<int64_t>();
-       },
-       [](const PredictOptions& o) { return fmt::format("{}", o.network_passes); },
-       [](const PredictOptions& o) { return json(o.network_passes); }},
-      {"tiles",
-       [](const json& v, PredictOptions& o) {
-         if (!v.is_number_integer() || v.get<int64_t>() < 1 || v.get<int64_t>() > 8)
-           throw std::invalid_argument("is not an integer in [1, 8]");
-         o.tiles = v.get<int>();
-       },
-       [](const PredictOptions& o) { return fmt::format("{}", o.tiles); },
-       [](const PredictOptions& o) { return json(o.tiles); }},
-      {"tile_margin",
-       [](const json& v, PredictOptions& o) {
-         if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < 0)
-           throw std::invalid_argument("is not a number of metres >= 0 (0: half the diameter)");
-         o.tile_margin = v.get<double>();
-       },
-       [](const PredictOptions& o) { return fmt::format("{}", o.tile_margin); },
-       [](const PredictOptions& o) { return json(o.tile_margin); }},
+      metres_key("bandwidth", &PredictOptions::bandwidth, "from the diameter"),
+      range_key("passes", &PredictOptions::network_passes, 1, 64),
+      range_key("tiles", &PredictOptions::tiles, 1, 8),
+      metres_key("tile_margin", &PredictOptions::tile_margin, "half the diameter"),
       named_key("score", &PredictOptions::score, cluster::find_instance_score,
                 cluster::instance_score_names),
       {"confidence_select",
@@ -131,14 +128,7 @@ const std::vector<Key>& keys() {
        },
        [](const PredictOptions& o) { return o.icp ? std::string("true") : std::string("false"); },
        [](const PredictOptions& o) { return json(o.icp); }},
-      {"icp_starts",
-       [](const json& v, PredictOptions& o) {
-         if (!v.is_number_integer() || v.get<int64_t>() < 1 || v.get<int64_t>() > kMaxIcpStarts)
-           throw std::invalid_argument(fmt::format("is not an integer in [1, {}]", kMaxIcpStarts));
-         o.icp_starts = v.get<int>();
-       },
-       [](const PredictOptions& o) { return fmt::format("{}", o.icp_starts); },
-       [](const PredictOptions& o) { return json(o.icp_starts); }},
+      range_key("icp_starts", &PredictOptions::icp_starts, 1, kMaxIcpStarts),
       named_key("icp_crop", &PredictOptions::icp_crop, find_icp_crop, icp_crop_names),
       named_key("icp_accept", &PredictOptions::icp_accept, find_icp_accept, icp_accept_names),
   };
