@@ -15,7 +15,10 @@ void setup(CLI::App& root) {
   auto* cmd = pprnet::cli::subcommand(root, "train", "Train PPR-Net on a dataset (Siléane layout)");
   auto o = std::make_shared<pprnet::train::TrainOptions>();
   auto crop = std::make_shared<std::string>(pprnet::cloud::to_string(o->samples.crop));
-  cmd->add_option("--data", o->data_dir, "Training dataset folder")->required();
+  cmd->add_option("--data", o->data_dirs,
+                  "Training dataset folder; repeat for several (the same classes in each), "
+                  "e.g. heaps of two seeds")
+      ->required();
   cmd->add_option("--val", o->val_dir, "Validation dataset folder (validation loss each epoch)");
   cmd->add_option("--out", o->out_dir, "Run folder (checkpoints, metrics, curve)")->required();
   cmd->add_option("--preset", o->preset,

@@ -9,11 +9,13 @@
 namespace pprnet::data::testing {
 
 /// Generates `scenes` scenes (cycles of up to `max_instances` bricks) into
-/// `dir` with a `width` × 3/4·`width` camera looking down on a 0.3×0.2 m tote.
+/// `dir` with a `width` × 3/4·`width` camera looking down on a 0.3×0.2 m tote
+/// (`part`: another library part instead).
 inline void make_tiny_dataset(const std::string& dir, int scenes = 4, int max_instances = 4,
-                              uint64_t seed = 5, int width = 128) {
+                              uint64_t seed = 5, int width = 128,
+                              const std::string& part = "brick") {
   GenerateOptions g;
-  g.objects = {ObjectSpec::part("brick")};
+  g.objects = {ObjectSpec::part(part)};
   g.out_dir = dir;
   g.num_scenes = scenes;
   g.max_instances = max_instances;

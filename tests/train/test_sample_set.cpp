@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <unistd.h>
+#include <vector>
 
 namespace pprnet::train {
 namespace {
@@ -120,6 +121,56 @@ TEST_F(SampleSetCrop, TiledSamplesComeFromAWindowWithItsMarginInputOnly) {
   EXPECT_NEAR(dflt.tile_margin(), 5 * whole.poseutils()[0].distance_threshold, 1e-12);
   o.tiles = 0;
   EXPECT_THROW(SampleSet(data, (root_ / "c").string(), o), Error);
+}
+
+bool same_points(const cloud::Sample& a, const cloud::Sample& b) {
+  if (a.num_points() != b.num_points()) return false;
+  for (size_t i = 0; i < a.num_points(); ++i)
+    if (a.xyz[i].x() != b.xyz[i].x() || a.xyz[i].y() != b.xyz[i].y() ||
+        a.xyz[i].z() != b.xyz[i].z())
+      return false;
+  return true;
+}
+
+TEST_F(SampleSetCrop, SeveralFoldersAreOneSetEachCachedApart) {
+  // A second folder of the same part whose scenes have the same names
+  // (the same prefix) but another seed: the names must not collide.
+  const std::string a = (root_ / "data").string(), b = (root_ / "data_b").string();
+  data::testing::make_tiny_dataset(b, 3, 4, 7, 96);
+  const auto o = opts(cloud::CropKind::EmptyBin);
+  const std::string cache = (root_ / "multi").string();
+  const SampleSet one(a, cache, o);
+  const SampleSet both(std::vector<std::string>{a, b}, cache, o);
+  ASSERT_EQ(one.size(), 4u);
+  ASSERT_EQ(both.size(), 7u);
+  for (size_t i = 0; i < both.size(); ++i) EXPECT_EQ(both.folder_of(i), i < 4 ? 0u : 1u) << i;
+  EXPECT_EQ(both.scene(0), both.scene(4));  // equal names, different scenes
+  EXPECT_FALSE(same_points(both.get(0, 1, nullptr), both.get(4, 1, nullptr)));
+  // A folder's samples do not depend on the folders beside it.
+  for (size_t i = 0; i < 4; ++i)
+    EXPECT_TRUE(same_points(one.get(i, 3, nullptr), both.get(i, 3, nullptr))) << i;
+  // The order given changes the set's order, not a folder's cache.
+  const SampleSet rev(std::vector<std::string>{b, a}, cache, o);
+  ASSERT_EQ(rev.size(), 7u);
+  EXPECT_EQ(rev.folder_of(0), 0u);
+  for (size_t i = 0; i < 3; ++i)
+    EXPECT_TRUE(same_points(rev.get(i, 5, nullptr), both.get(4 + i, 5, nullptr))) << i;
+  EXPECT_THROW(SampleSet(std::vector<std::string>{a, b, a}, cache, o), Error);
+  EXPECT_THROW(SampleSet(std::vector<std::string>{}, cache, o), Error);
+}
+
+TEST_F(SampleSetCrop, FoldersOfOtherClassesAreRefusedByName) {
+  const std::string a = (root_ / "data").string(), w = (root_ / "washers").string();
+  data::testing::make_tiny_dataset(w, 1, 3, 9, 96, "washer");
+  try {
+    const SampleSet s(std::vector<std::string>{a, w}, (root_ / "multi").string(),
+                      opts(cloud::CropKind::EmptyBin));
+    ADD_FAILURE() << "a folder of washers joined a set of bricks";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find(w), std::string::npos) << m;
+    EXPECT_NE(m.find("classes"), std::string::npos) << m;
+  }
 }
 
 TEST_F(SampleSetCrop, MissingEmptyBinImagesAreAnErrorNotAFallBack) {

@@ -46,7 +46,7 @@ class TrainerTest : public ::testing::Test {
 
   TrainOptions options(const std::string& run) const {
     TrainOptions o;
-    o.data_dir = (root_ / "data").string();
+    o.data_dirs = {(root_ / "data").string()};
     o.out_dir = (root_ / run).string();
     o.cache_dir = (root_ / "cache").string();
     o.config_override = model::to_json(tiny_net());
@@ -378,6 +378,25 @@ TEST_F(TrainerTest, TiledTrainingTrainsOnWindowsAndRecordsThem) {
   for (const auto& kv : pa)
     worst = std::max(worst, (kv.value() - pb[kv.key()]).abs().max().item<double>());
   EXPECT_GT(worst, 0.0);
+}
+
+TEST_F(TrainerTest, TrainsOnSeveralFoldersAsOneSetAndRecordsThem) {
+  const std::string second = (root_ / "data2").string();
+  data::testing::make_tiny_dataset(second, 4, 3, 8, 96);
+  TrainOptions o = options("run_two_folders");
+  o.data_dirs.push_back(second);
+  o.epochs = 1;
+  const TrainReport r = train(o);
+  EXPECT_TRUE(std::isfinite(r.last_train_loss));
+  std::ifstream f(o.out_dir + "/options.json");
+  const auto j = nlohmann::json::parse(f);
+  EXPECT_EQ(j.at("scenes").get<int>(), 10);  // 6 + 4 scenes, names shared
+  EXPECT_EQ(j.at("steps_per_epoch").get<int>(), 5);
+  ASSERT_TRUE(j.at("data").is_array());
+  EXPECT_EQ(j.at("data").size(), 2u);
+  const auto m = model::load_model(o.out_dir + "/last.ckpt").meta;
+  ASSERT_TRUE(m.at("data").is_array());
+  EXPECT_EQ(m.at("data")[1].get<std::string>(), second);
 }
 
 TEST_F(TrainerTest, NonFiniteLossStopsNamingTheStep) {

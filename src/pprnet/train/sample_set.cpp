@@ -5,6 +5,9 @@
 #include "pprnet/core/log.h"
 #include "pprnet/core/progress.h"
 #include "pprnet/data/dataset.h"
+#include "pprnet/io/poseutils_io.h"
+
+#include <fmt/ranges.h>
 
 #include <algorithm>
 #include <atomic>
@@ -39,7 +42,29 @@ bool scene_is_uncropped(const std::string& scene, uint64_t seed, double fraction
 
 SampleSet::SampleSet(const std::string& dataset_dir, const std::string& cache_root,
                      const SampleSetOptions& opts)
+    : SampleSet(std::vector<std::string>{dataset_dir}, cache_root, opts) {}
+
+namespace {
+
+// <folder name>-<FNV-1a of its absolute path, 8 hex digits>: a cache
+// subfolder per dataset folder that does not depend on the order given.
+std::string folder_tag(const std::string& dir) {
+  std::error_code ec;
+  fs::path abs = fs::weakly_canonical(fs::absolute(dir), ec);
+  if (ec) abs = fs::absolute(dir);
+  uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : abs.string()) h = (h ^ c) * 1099511628211ull;
+  std::string stem = abs.filename().string();
+  if (stem.empty()) stem = "data";
+  return fmt::format("{}-{:08x}", stem, static_cast<uint32_t>(h ^ (h >> 32)));
+}
+
+}  // namespace
+
+SampleSet::SampleSet(const std::vector<std::string>& dataset_dirs, const std::string& cache_root,
+                     const SampleSetOptions& opts)
     : opts_(opts) {
+  PPRNET_CHECK(!dataset_dirs.empty(), "no training dataset folder given");
   PPRNET_CHECK(opts.num_points > 0, "num_points must be positive");
   PPRNET_CHECK(opts.cache_points >= opts.num_points,
                "cache_points ({}) must be at least num_points ({})", opts.cache_points,
@@ -50,27 +75,59 @@ SampleSet::SampleSet(const std::string& dataset_dir, const std::string& cache_ro
                "uncropped_fraction {} outside [0, 1]", opts.uncropped_fraction);
   PPRNET_CHECK(opts.reference_margin >= 0 && opts.reference_margin < 0.1,
                "reference_margin {} m outside [0, 0.1)", opts.reference_margin);
-  const data::SileaneDataset ds(dataset_dir);
-  PPRNET_CHECK(ds.num_scenes() > 0, "{}: the dataset has no complete scene", dataset_dir);
-  class_names_ = ds.class_names();
-  num_classes_ = ds.num_classes();
-  for (int c = 0; c < num_classes_; ++c) poseutils_.push_back(ds.poseutils(c));
   PPRNET_CHECK(opts.tiles >= 1 && opts.tiles <= 8, "tiles must be in [1, 8], got {}", opts.tiles);
   PPRNET_CHECK(std::isfinite(opts.tile_margin) && opts.tile_margin >= 0,
                "tile_margin must be >= 0 metres (0 = half the diameter), got {}", opts.tile_margin);
+  cache_dir_ = (fs::path(cache_root) / cache_key(opts)).string();
+  std::vector<std::string> tags;
+  for (size_t k = 0; k < dataset_dirs.size(); ++k) {
+    const std::string& dir = dataset_dirs[k];
+    const data::SileaneDataset ds(dir);
+    PPRNET_CHECK(ds.num_scenes() > 0, "{}: the dataset has no complete scene", dir);
+    std::vector<PoseUtils> pu;
+    for (int c = 0; c < ds.num_classes(); ++c) pu.push_back(ds.poseutils(c));
+    if (k == 0) {
+      class_names_ = ds.class_names();
+      num_classes_ = ds.num_classes();
+      poseutils_ = pu;
+    } else {
+      PPRNET_CHECK(ds.class_names() == class_names_,
+                   "--data {}: its classes [{}] are not those of {} [{}]; every training "
+                   "folder must hold the same classes in the same order",
+                   dir, fmt::join(ds.class_names(), ", "), dataset_dirs[0],
+                   fmt::join(class_names_, ", "));
+      for (int c = 0; c < num_classes_; ++c)
+        PPRNET_CHECK(io::poseutils_to_json(pu[c]) == io::poseutils_to_json(poseutils_[c]),
+                     "--data {}: class '{}' has other poseutils (symmetry, diameter) than in {}",
+                     dir, class_names_[c], dataset_dirs[0]);
+    }
+    std::string sub = cache_dir_;
+    if (dataset_dirs.size() > 1) {
+      tags.push_back(folder_tag(dir));
+      for (size_t j = 0; j + 1 < tags.size(); ++j)
+        PPRNET_CHECK(tags[j] != tags.back(), "--data {}: the folder is given twice", dir);
+      sub = (fs::path(cache_dir_) / tags.back()).string();
+    }
+    add_folder(ds, dir, sub, k);
+  }
   tile_margin_ = opts.tile_margin;
   if (tile_margin_ <= 0)
     for (const auto& pu : poseutils_) tile_margin_ = std::max(tile_margin_, 5.0 * pu.distance_threshold);
+  PPRNET_CHECK(!files_.empty(), "{}: no scene has enough points to train on",
+               fmt::join(dataset_dirs, ", "));
+}
 
-  cache_dir_ = (fs::path(cache_root) / cache_key(opts)).string();
+void SampleSet::add_folder(const data::SileaneDataset& ds, const std::string& dataset_dir,
+                           const std::string& dir, size_t folder) {
+  const SampleSetOptions& opts = opts_;
   std::error_code ec;
-  fs::create_directories(cache_dir_, ec);
-  PPRNET_CHECK(!ec, "{}: cannot create the cache folder ({})", cache_dir_, ec.message());
+  fs::create_directories(dir, ec);
+  PPRNET_CHECK(!ec, "{}: cannot create the cache folder ({})", dir, ec.message());
 
   const auto& names = ds.scene_names();
   std::vector<std::string> todo;
   for (const auto& n : names)
-    if (!fs::exists(fs::path(cache_dir_) / (n + ".pprs"))) todo.push_back(n);
+    if (!fs::exists(fs::path(dir) / (n + ".pprs"))) todo.push_back(n);
 
   std::vector<std::string> skipped;
   if (!todo.empty()) {
@@ -121,7 +178,7 @@ SampleSet::SampleSet(const std::string& dataset_dir, const std::string& cache_ro
             so.visibility = opts.visibility;
             so.seed = opts.seed ^ (0x9E3779B97F4A7C15ull * (i + 1));
             const cloud::Sample s = cloud::make_sample(pc, seg, gt, ds.camera(), so);
-            cloud::write_sample((fs::path(cache_dir_) / (name + ".pprs")).string(), s);
+            cloud::write_sample((fs::path(dir) / (name + ".pprs")).string(), s);
           }
         } catch (const std::exception& e) {
           std::lock_guard<std::mutex> lk(mu);
@@ -143,13 +200,13 @@ SampleSet::SampleSet(const std::string& dataset_dir, const std::string& cache_ro
     log::warn("{}: scene {} has fewer than {} foreground points; skipped", dataset_dir, n,
               opts.min_points);
   for (const auto& n : names) {
-    const fs::path f = fs::path(cache_dir_) / (n + ".pprs");
+    const fs::path f = fs::path(dir) / (n + ".pprs");
     if (!fs::exists(f)) continue;
     scenes_.push_back(n);
     files_.push_back(f.string());
+    folder_.push_back(folder);
   }
-  PPRNET_CHECK(!files_.empty(), "{}: no scene has enough points to train on", dataset_dir);
-}
+  }
 
 cloud::Sample subsample(const cloud::Sample& s, size_t n, uint64_t seed) {
   const size_t N = s.num_points();

@@ -15,6 +15,14 @@
 // Cache: <cache_dir>/<scene>.pprs (cloud/sample.h format), keyed by the
 // preprocessing options (a different key → a different subfolder), written
 // atomically; a scene whose file exists is not preprocessed again.
+//
+// Several folders (`pprnet train --data A --data B`: heaps of two seeds, or
+// of two pile kinds, which `generate --append` refuses to mix in one
+// folder) make one set: their scenes in the order given, each folder's
+// cache in <cache_dir>/<folder name>-<hash of its absolute path>/ so that
+// equal scene names cannot collide; every folder must hold the same classes
+// (names, order and poseutils), else one error names the folder that
+// differs. A single folder keeps the flat layout above.
 #pragma once
 
 #include "pprnet/cloud/sample.h"
@@ -23,6 +31,10 @@
 #include <cstdint>
 #include <string>
 #include <vector>
+
+namespace pprnet::data {
+class SileaneDataset;
+}
 
 namespace pprnet::train {
 
@@ -70,11 +82,18 @@ class SampleSet {
   /// dataset or holds no usable scene.
   SampleSet(const std::string& dataset_dir, const std::string& cache_dir,
             const SampleSetOptions& opts);
+  /// Several folders as one set (see the file comment); at least one, none
+  /// twice.
+  SampleSet(const std::vector<std::string>& dataset_dirs, const std::string& cache_dir,
+            const SampleSetOptions& opts);
 
   size_t size() const { return files_.size(); }
   const std::string& scene(size_t i) const { return scenes_[i]; }
   int num_classes() const { return num_classes_; }
+  /// The options' cache folder (each folder's subfolder in it with several).
   const std::string& cache_dir() const { return cache_dir_; }
+  /// The dataset folder sample i comes from (an index into the folders given).
+  size_t folder_of(size_t i) const { return folder_[i]; }
   /// poseutils of each class, read from the dataset.
   const std::vector<PoseUtils>& poseutils() const { return poseutils_; }
   const std::vector<std::string>& class_names() const { return class_names_; }
@@ -89,9 +108,14 @@ class SampleSet {
   static std::string cache_key(const SampleSetOptions& opts);
 
  private:
+  // Preprocesses folder `folder`'s scenes into cache folder `dir`.
+  void add_folder(const data::SileaneDataset& ds, const std::string& dataset_dir,
+                  const std::string& dir, size_t folder);
+
   SampleSetOptions opts_;
   std::string cache_dir_;
   std::vector<std::string> scenes_, files_;
+  std::vector<size_t> folder_;
   std::vector<PoseUtils> poseutils_;
   std::vector<std::string> class_names_;
   int num_classes_ = 1;

@@ -14,6 +14,7 @@
 #include "pprnet/ops/ops.h"
 #include "pprnet/draw/curve_plot.h"
 
+#include <fmt/ranges.h>
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -258,7 +259,7 @@ void draw_curve(const std::string& path, const std::vector<json>& lines) {
 
 TrainReport train(const TrainOptions& o) {
   const Stopwatch t_start;
-  PPRNET_CHECK(!o.data_dir.empty(), "train: --data is required");
+  PPRNET_CHECK(!o.data_dirs.empty(), "train: --data is required");
   PPRNET_CHECK(!o.out_dir.empty(), "train: --out is required");
   PPRNET_CHECK(o.epochs >= 1, "--epochs must be at least 1, got {}", o.epochs);
   PPRNET_CHECK(o.batch >= 1, "--batch must be at least 1, got {}", o.batch);
@@ -350,13 +351,15 @@ TrainReport train(const TrainOptions& o) {
   so.cache_points = std::max(so.cache_points, so.num_points);
   so.progress = o.progress && chief;
   const std::string cache = o.cache_dir.empty() ? (run / "cache").string() : o.cache_dir;
-  const SampleSet train_set(o.data_dir, cache, so);
+  const SampleSet train_set(o.data_dirs, cache, so);
+  const std::string data_name = fmt::format("{}", fmt::join(o.data_dirs, ", "));
+  const json data_json = o.data_dirs.size() == 1 ? json(o.data_dirs[0]) : json(o.data_dirs);
   std::optional<SampleSet> val_set;
   if (!o.val_dir.empty()) val_set.emplace(o.val_dir, cache, so);
   if (!(o.resume && have_last)) cfg.num_classes = train_set.num_classes();
   PPRNET_CHECK(cfg.num_classes == train_set.num_classes(),
                "the checkpoint's network has {} classes but {} has {}", cfg.num_classes,
-               o.data_dir, train_set.num_classes());
+               data_name, train_set.num_classes());
   cfg.validate();
 
   std::vector<model::ClassSymmetry> classes;
@@ -378,7 +381,7 @@ TrainReport train(const TrainOptions& o) {
     PPRNET_CHECK(o.size_norm == 0 || (std::isfinite(s) && s > 0),
                  "--size-norm: class '{}' of {} has no pass threshold (poseutils "
                  "distance_threshold {})",
-                 train_set.class_names()[c], o.data_dir, s);
+                 train_set.class_names()[c], data_name, s);
     lo.class_sizes.push_back(s);
   }
   lo.confidence_weight = o.w_confidence;
@@ -434,7 +437,7 @@ TrainReport train(const TrainOptions& o) {
     log::warn("{} scenes for a global batch of {}: samples repeat within a step", n, global_batch);
 
   if (chief) {
-    json opts_json = {{"data", o.data_dir}, {"val", o.val_dir}, {"preset", cfg.preset},
+    json opts_json = {{"data", data_json}, {"val", o.val_dir}, {"preset", cfg.preset},
                       {"epochs", o.epochs}, {"batch", o.batch}, {"lr", o.lr},
                       {"world_size", W}, {"seed", o.seed}, {"config", model::to_json(cfg)},
                       {"class_balance", o.class_balance}, {"size_norm", o.size_norm},
@@ -453,7 +456,7 @@ TrainReport train(const TrainOptions& o) {
     return json{{"epoch", at_step / steps_per_epoch}, {"steps_per_epoch", steps_per_epoch},
                 {"best_loss", std::isfinite(best_loss) ? json(best_loss) : json(nullptr)},
                 {"classes", class_meta},
-                {"data", o.data_dir}, {"preset", cfg.preset}, {"seed", o.seed},
+                {"data", data_json}, {"preset", cfg.preset}, {"seed", o.seed},
                 {"world_size", W}, {"tiles", o.samples.tiles},
                 {"tile_margin", train_set.tile_margin()}};
   };

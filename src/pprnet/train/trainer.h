@@ -1,7 +1,7 @@
 // pprnet/train/trainer.h — training PPR-Net on a Siléane-layout dataset.
 //
 //   train::TrainOptions o;
-//   o.data_dir = "bins/nuts"; o.out_dir = "runs/nuts"; o.preset = "fast";
+//   o.data_dirs = {"bins/nuts"}; o.out_dir = "runs/nuts"; o.preset = "fast";
 //   train::TrainReport r = train::train(o);
 //
 // The run folder (out_dir) gets:
@@ -47,11 +47,14 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace pprnet::train {
 
 struct TrainOptions {
-  std::string data_dir;         ///< training dataset (Siléane layout)
+  /// Training dataset folders (Siléane layout), one set (SampleSet: the same
+  /// classes in each; each folder cached apart).
+  std::vector<std::string> data_dirs;
   std::string val_dir;          ///< validation dataset ("" = none)
   std::string out_dir;          ///< the run folder
   std::string cache_dir;        ///< preprocessed samples ("" = out_dir/cache)
