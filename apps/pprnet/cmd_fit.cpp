@@ -400,18 +400,20 @@ std::string breakdown_section(const json& ev) {
   std::string md =
       "\n## Where the AP is lost (test, empty-bin, at the best F1; `pprnet eval --breakdown`)\n\n"
       "| | TP | false positives: orientation / position / duplicate / background / on hidden "
-      "parts | missed: pose off / position off / no instance | TP median centre error, angle |\n"
+      "parts | missed: pose off / position off / only other parts' detections near / no "
+      "instance | TP median centre error, angle |\n"
       "|---|---|---|---|---|\n";
   for (const auto& [name, b] : rows) {
     const json& f = b["false_positives"];
     const json& m = b["missed"];
     auto num = [](const json& x) { return x.is_number() ? x.get<double>() : 0.0; };
-    md += fmt::format("| {} | {} | {} / {} / {} / {} / {} | {} / {} / {} | {:.2f} × threshold, "
+    md += fmt::format("| {} | {} | {} / {} / {} / {} / {} | {} / {} / {} / {} | {:.2f} × threshold, "
                       "{:.1f}° |\n",
                       name, b["tp"].get<int>(), f["orientation"].get<int>(),
                       f["position"].get<int>(), f["duplicate"].get<int>(),
                       f["background"].get<int>(), f["orientation_hidden"].get<int>(),
                       m["orientation"].get<int>(), m["position"].get<int>(),
+                      m.value("only_neighbours", 0),
                       m["no_instance_occlusion_le_0.25"].get<int>() +
                           m["no_instance_occlusion_gt_0.25"].get<int>(),
                       num(b["tp_centre_error_median"]), num(b["tp_angle_deg_median"]));

@@ -87,7 +87,8 @@ TEST(ErrorBreakdown, CountsAreTheProtocolsAndTheCausesAddUp) {
       EXPECT_EQ(b.num_to_find, r.num_to_find);
       EXPECT_EQ(b.fp, b.fp_duplicate + b.fp_orientation + b.fp_orientation_hidden + b.fp_position +
                           b.fp_background);
-      EXPECT_EQ(b.fn, b.fn_orientation + b.fn_position + b.fn_missed_visible + b.fn_missed_occluded);
+      EXPECT_EQ(b.fn, b.fn_orientation + b.fn_position + b.fn_neighbour + b.fn_missed_visible +
+                          b.fn_missed_occluded);
       int in_bins = 0;
       for (int x : b.fp_orientation_angles) in_bins += x;
       EXPECT_EQ(in_bins, b.fp_orientation + b.fp_orientation_hidden);
@@ -107,15 +108,18 @@ TEST(ErrorBreakdown, EachCauseIsRecognised) {
            truth({0.2, 0, 0}),                  // C: a result 3 thresholds away
            truth({0.3, 0, 0}, 0.8),             // D: hidden, a turned result on it
            truth({0.4, 0, 0}, 0.1),             // E: nothing near, well visible
-           truth({0.5, 0, 0}, 0.4)};            // F: nothing near, occluded
+           truth({0.5, 0, 0}, 0.4),             // F: nothing near, occluded
+           truth({0.6, 0, 0}, 0.3),             // G: only H's result near (2.5 thresholds)
+           truth({0.625, 0, 0})};               // H: found
   in.results = {det({0, 0, 0}, 0.9),            // TP of A
                 det({0.001, 0, 0}, 0.8),        // duplicate of A
                 det({0.1, 0, 0}, 0.7, quarter), // orientation FP at B
                 det({0.2, 0.03, 0}, 0.6),       // position FP near C
                 det({0.3, 0, 0}, 0.5, quarter), // orientation FP on hidden D
-                det({0, 0.5, 0}, 0.4)};         // background
+                det({0, 0.5, 0}, 0.4),          // background
+                det({0.625, 0, 0}, 0.3)};       // TP of H, the nearest positive to G
   const ErrorBreakdown b = error_breakdown({in}, pu);
-  EXPECT_EQ(b.tp, 1);
+  EXPECT_EQ(b.tp, 2);
   EXPECT_EQ(b.fp, 5);
   EXPECT_EQ(b.fp_duplicate, 1);
   EXPECT_EQ(b.fp_orientation, 1);
@@ -123,9 +127,10 @@ TEST(ErrorBreakdown, EachCauseIsRecognised) {
   EXPECT_EQ(b.fp_position, 1);
   EXPECT_EQ(b.fp_background, 1);
   EXPECT_EQ(b.fp_orientation_angles[4], 2);  // [90, 135)
-  EXPECT_EQ(b.fn, 4);                        // B, C, E, F (D is not to be found)
+  EXPECT_EQ(b.fn, 5);                        // B, C, E, F, G (D is not to be found)
   EXPECT_EQ(b.fn_orientation, 1);
-  EXPECT_EQ(b.fn_position, 1);
+  EXPECT_EQ(b.fn_position, 1);               // C: its own result, 3 thresholds off
+  EXPECT_EQ(b.fn_neighbour, 1);              // G: the result near it is H's
   EXPECT_EQ(b.fn_missed_visible, 1);
   EXPECT_EQ(b.fn_missed_occluded, 1);
   EXPECT_NEAR(b.tp_centre_error_median, 0.0, 1e-12);
@@ -134,18 +139,19 @@ TEST(ErrorBreakdown, EachCauseIsRecognised) {
   // Above every score nothing is positive: every truth to find is missed.
   const ErrorBreakdown none = error_breakdown({in}, pu, {}, kInf);
   EXPECT_EQ(none.num_positives, 0);
-  EXPECT_EQ(none.fn, 5);
-  EXPECT_EQ(none.fn_missed_visible + none.fn_missed_occluded, 5);
+  EXPECT_EQ(none.fn, 7);
+  EXPECT_EQ(none.fn_missed_visible + none.fn_missed_occluded, 7);
   // At score 0.75 only A's two results are positive: B and C are missed outright too.
   const ErrorBreakdown top = error_breakdown({in}, pu, {}, 0.75);
   EXPECT_EQ(top.fp, 1);
-  EXPECT_EQ(top.fn, 4);
-  EXPECT_EQ(top.fn_orientation + top.fn_position, 0);
-  EXPECT_EQ(top.fn_missed_visible, 3);  // B, C, E
-  EXPECT_EQ(top.fn_missed_occluded, 1);
+  EXPECT_EQ(top.fn, 6);
+  EXPECT_EQ(top.fn_orientation + top.fn_position + top.fn_neighbour, 0);
+  EXPECT_EQ(top.fn_missed_visible, 4);  // B, C, E, H
+  EXPECT_EQ(top.fn_missed_occluded, 2); // F, G
 
   const auto j = to_json(b);
   EXPECT_EQ(j["false_positives"]["orientation"], 1);
+  EXPECT_EQ(j["missed"]["only_neighbours"], 1);
   EXPECT_EQ(j["orientation_fp_angles_deg"]["90-135"], 2);
   EXPECT_TRUE(j["score_threshold"].is_null());
   EXPECT_NE(format_breakdown(b, "t").find("background 1"), std::string::npos);

@@ -224,13 +224,26 @@ ErrorBreakdown error_breakdown(const std::vector<SceneInput>& scenes, const Pose
         ++b.fp_background;
       }
     }
+    // Each positive's part: the truth whose centre is nearest (ties: the
+    // lowest index), hidden truths included.
+    std::vector<int> owner(n, -1);
+    for (int k = 0; k < n; ++k) {
+      double best = kInf;
+      for (int u = 0; u < m; ++u)
+        if (const double d = centre_dist(k, u); d < best) best = d, owner[k] = u;
+    }
     for (int t = 0; t < m; ++t) {
       if (!to_find[t] || found[t]) continue;
       ++b.fn;
-      double dc = kInf;
-      for (int k = 0; k < n; ++k) dc = std::min(dc, centre_dist(k, t));
+      double dc = kInf, own = kInf;  // nearest positive; nearest of its own
+      for (int k = 0; k < n; ++k) {
+        const double d = centre_dist(k, t);
+        dc = std::min(dc, d);
+        if (owner[k] == t) own = std::min(own, d);
+      }
       if (dc <= thr) ++b.fn_orientation;
-      else if (dc <= kNearFactor * thr) ++b.fn_position;
+      else if (own <= kNearFactor * thr) ++b.fn_position;
+      else if (dc <= kNearFactor * thr) ++b.fn_neighbour;
       else if (in.gt[t].occlusion_rate <= 0.25) ++b.fn_missed_visible;
       else ++b.fn_missed_occluded;
     }
@@ -279,6 +292,7 @@ nlohmann::json to_json(const ErrorBreakdown& b) {
           {"missed",
            {{"orientation", b.fn_orientation},
             {"position", b.fn_position},
+            {"only_neighbours", b.fn_neighbour},
             {"no_instance_occlusion_le_0.25", b.fn_missed_visible},
             {"no_instance_occlusion_gt_0.25", b.fn_missed_occluded}}},
           {"orientation_fp_angles_deg", angles},
@@ -310,10 +324,11 @@ std::string format_breakdown(const ErrorBreakdown& b, const std::string& title) 
                         b.fp_orientation_angles[k]);
   s += fmt::format("  orientation false positives by angle error: {}\n", hist);
   s += fmt::format(
-      "  missed: pose off at the right place {} ({:.0f} %), position off {} ({:.0f} %), no "
-      "instance {} with occlusion <= 0.25 + {} above ({:.0f} %)\n",
+      "  missed: pose off at the right place {} ({:.0f} %), position off {} ({:.0f} %), only "
+      "other parts' positives near {} ({:.0f} %), no instance {} with occlusion <= 0.25 + {} "
+      "above ({:.0f} %)\n",
       b.fn_orientation, pct(b.fn_orientation, b.fn), b.fn_position, pct(b.fn_position, b.fn),
-      b.fn_missed_visible, b.fn_missed_occluded,
+      b.fn_neighbour, pct(b.fn_neighbour, b.fn), b.fn_missed_visible, b.fn_missed_occluded,
       pct(b.fn_missed_visible + b.fn_missed_occluded, b.fn));
   s += fmt::format("  true positives: median centre error {:.2f} x threshold, median angle {:.1f}°\n",
                    b.tp_centre_error_median, b.tp_angle_deg_median);

@@ -26,7 +26,12 @@
 //                  between parts);
 //   missed truths (to be found, not TP)
 //     orientation  a positive's centre within thr (found, pose off);
-//     position     a positive's centre within 5·thr, none within thr;
+//     position     none within thr, one of its own within 5·thr (a
+//                  positive is a truth's own when that truth's centre is
+//                  the nearest to it): its detection, the centre off;
+//     only neighbours  positives within 5·thr, none of them its own: they
+//                  are other parts' (in a heap every part has neighbours
+//                  that near) — the part has no detection of its own;
 //     missed       no positive's centre within 5·thr: no instance at all;
 //                  split by occlusion (≤ 0.25 and above).
 // Confusions: the poses a model mistakes a part for. For every false
@@ -78,7 +83,8 @@ struct ErrorBreakdown {
   int fp_duplicate = 0, fp_orientation = 0, fp_orientation_hidden = 0, fp_position = 0,
       fp_background = 0;
   // Missed truths by cause (they sum to fn).
-  int fn_orientation = 0, fn_position = 0, fn_missed_visible = 0, fn_missed_occluded = 0;
+  int fn_orientation = 0, fn_position = 0, fn_neighbour = 0, fn_missed_visible = 0,
+      fn_missed_occluded = 0;
   /// Orientation false positives (hidden ones included) by angle error:
   /// [0,10), [10,20), [20,45), [45,90), [90,135), [135,180] degrees.
   std::array<int, 6> fp_orientation_angles{};
@@ -105,7 +111,7 @@ ErrorBreakdown error_breakdown(const std::vector<SceneInput>& scenes, const Pose
 /// {"score_threshold" (null for ±inf), "tp", "fp", "fn", "ignored",
 /// "false_positives": {"duplicate", "orientation", "orientation_hidden",
 /// "position", "background"}, "missed": {"orientation", "position",
-/// "no_instance_occlusion_le_0.25", "no_instance_occlusion_gt_0.25"},
+/// "only_neighbours", "no_instance_occlusion_le_0.25", "no_instance_occlusion_gt_0.25"},
 /// "orientation_fp_angles_deg": {"0-10": n, ...}, "tp_centre_error_median"
 /// (× threshold), "tp_angle_deg_median", "confusion_pool", "confusions":
 /// [{"n", "angle_deg", "axis", "R", "t" (metres, object frame)}]}.
