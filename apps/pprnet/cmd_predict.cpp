@@ -33,7 +33,8 @@ struct PredictCli {
   std::string model, depth, camera, cloud, out, overlay, seg, dataset, objects;
   pprnet::cli::CropCli crop;
   pprnet::infer::PredictOptions opt;
-  bool icp = false, no_pick = false, ideal_depth = false, overlays = false, quiet = false,
+  bool icp = false, no_pick = false, ideal_depth = false, overlays = false, point_labels = false,
+       quiet = false,
        force = false;
   int64_t scenes = -1;
   int threads = 0;
@@ -70,6 +71,7 @@ void run_predict(PredictCli& c) {
     o.use_ideal_depth = c.ideal_depth;
     o.max_scenes = c.scenes;
     o.overlays = c.overlays;
+    o.point_labels = c.point_labels;
     o.progress = !c.quiet;
     const auto rep = infer::predict_dataset(predictor, o);
     std::printf("%lld scenes, %lld detections, results in %s (%.1f s)\n",
@@ -145,6 +147,9 @@ void setup(CLI::App& root) {
   cmd->add_option("--out", c->out, "Results file (one scene) or folder (--dataset)")->required();
   cmd->add_option("--overlay", c->overlay, "Write a picture of the detections (PNG)");
   cmd->add_flag("--overlays", c->overlays, "With --dataset: also write OUT/NAME.png pictures");
+  cmd->add_flag("--point-labels", c->point_labels,
+                "With --dataset: also write OUT/NAME.points.ply, the network's points with the "
+                "detection each joined (-1: none)");
   cmd->add_flag("--force", c->force, "With --dataset: overwrite a results folder that holds files");
   cmd->add_option("--objects", c->objects,
                   "Folder with the class meshes (objects/<name>/mesh.ply); default: --dataset");

@@ -110,6 +110,12 @@ void setup(CLI::App& root) {
                   "(0 = the paper)")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
+  cmd->add_option("--visibility-power", o->visibility_power,
+                  "Visibility power γ in [0, 2]: the pose terms weigh a point by its visibility "
+                  "label^γ (1 = the paper: a half-hidden part counts a quarter; 0 = every part "
+                  "point alike)")
+      ->check(CLI::Range(0.0, 2.0))
+      ->capture_default_str();
   cmd->add_option("--size-norm", o->size_norm,
                   "Size normalisation β in [0, 1]: weigh each point's pose errors by (mean "
                   "class threshold / its class's threshold)^β, so that a small part's "

@@ -10,6 +10,8 @@
 #include <fstream>
 #include <random>
 
+#include <unistd.h>
+
 namespace pprnet::infer {
 namespace {
 
@@ -118,6 +120,33 @@ TEST(PointFile, BadFilesNameTheFault) {
   std::ofstream(path, std::ios::binary) << make_ply(p, "ascii", false);
   EXPECT_EQ(read_point_file(path.string()).size(), p.size());
   std::filesystem::remove(path);
+}
+
+TEST(PointFile, LabelledPointsRoundTripAndKeepTheirLabels) {
+  const auto pts = random_points(257, 3);
+  std::vector<int32_t> labels(pts.size());
+  for (size_t i = 0; i < labels.size(); ++i) labels[i] = static_cast<int32_t>(i % 7) - 1;
+  const auto path = (std::filesystem::temp_directory_path() /
+                     ("pprnet_labelled_" + std::to_string(::getpid()) + ".ply"))
+                        .string();
+  write_labelled_points_ply(path, pts, labels, "detection");
+  const auto back = read_ply_points(path);
+  ASSERT_EQ(back.size(), pts.size());
+  for (size_t i = 0; i < pts.size(); ++i) EXPECT_EQ(back[i], pts[i]) << i;
+  std::ifstream in(path, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(bytes.find("property int detection\n"), std::string::npos);
+  const size_t head = bytes.find("end_header\n") + 11;
+  ASSERT_EQ(bytes.size(), head + 16 * pts.size());
+  for (size_t i = 0; i < pts.size(); ++i) {
+    int32_t l;
+    std::memcpy(&l, bytes.data() + head + 16 * i + 12, 4);
+    EXPECT_EQ(l, labels[i]) << i;
+  }
+  std::filesystem::remove(path);
+  labels.pop_back();
+  EXPECT_THROW(write_labelled_points_ply(path, pts, labels), Error);
+  EXPECT_FALSE(std::filesystem::exists(path));
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 #include "pprnet/infer/dataset_predict.h"
 #include "pprnet/infer/detect.h"
 #include "pprnet/infer/overlay.h"
+#include "pprnet/infer/point_file.h"
 #include "pprnet/infer/predictor.h"
 #include "pprnet/io/mesh_io.h"
 #include "pprnet/io/scene_io.h"
@@ -17,6 +18,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <random>
 #include <set>
@@ -542,13 +544,37 @@ TEST_F(InferTest, DatasetPredictionWritesOneFilePerScene) {
   o.predict = permissive();
   o.progress = false;
   o.overlays = true;
+  o.point_labels = true;
   const auto rep = predict_dataset(p, o);
   const data::SileaneDataset ds(data_);
   EXPECT_EQ(rep.scenes, static_cast<int64_t>(ds.num_scenes()));
+  int64_t labelled = 0;
   for (const auto& n : ds.scene_names()) {
     EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / (n + ".json"))) << n;
     EXPECT_TRUE(fs::exists(fs::path(o.out_dir) / (n + ".png"))) << n;
+    // The network's points, each with the detection it joined: every
+    // detection of NAME.json has points, no label points past the list.
+    const std::string ply = (fs::path(o.out_dir) / (n + ".points.ply")).string();
+    const auto pts = read_ply_points(ply);
+    ASSERT_FALSE(pts.empty()) << n;
+    EXPECT_EQ(pts.size() % static_cast<size_t>(p.config().npoints), 0u) << n;
+    std::ifstream in(ply, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const size_t head = bytes.find("end_header\n") + 11;
+    ASSERT_EQ(bytes.size(), head + 16 * pts.size()) << n;
+    std::ifstream js(fs::path(o.out_dir) / (n + ".json"));
+    const auto dets = nlohmann::json::parse(js);
+    std::vector<int64_t> per(dets.size(), 0);
+    for (size_t i = 0; i < pts.size(); ++i) {
+      int32_t l;
+      std::memcpy(&l, bytes.data() + head + 16 * i + 12, 4);
+      ASSERT_GE(l, -1) << n;
+      ASSERT_LT(l, static_cast<int32_t>(dets.size())) << n;
+      if (l >= 0) ++per[static_cast<size_t>(l)], ++labelled;
+    }
+    for (size_t k = 0; k < per.size(); ++k) EXPECT_GT(per[k], 0) << n << " detection " << k;
   }
+  EXPECT_GT(labelled, 0);
   const auto scenes = eval::load_scenes(data_ + "/gt", o.out_dir, eval::MissingResults::Error);
   EXPECT_EQ(scenes.size(), ds.num_scenes());
   EXPECT_NO_THROW(eval::evaluate(scenes, ds.poseutils(0)));

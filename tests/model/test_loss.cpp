@@ -223,6 +223,31 @@ TEST(Loss, BackgroundPointsAndEmptyScenesAreHandled) {
 // Input-only points (weight 0, class −1: tiled training's margin) add
 // nothing: whatever the network predicts for them, every term is the loss of
 // the other points alone; with weights 1 the loss is the unweighted one.
+// The visibility power γ: the pose terms weigh a point by v̂^γ — checked
+// against the translation term computed by hand for γ = 0, 1, 2.
+TEST(Loss, VisibilityPowerWeighsPointsByTheirLabelToThatPower) {
+  std::mt19937_64 rng(21);
+  const std::vector<ClassSymmetry> classes{finite({Mat3::Identity()}, Vec3(0.02, 0.03, 0.04))};
+  LossTargets t = random_targets(1, rng);
+  const NetOutput p = random_prediction(t, 1, rng);
+  const torch::Tensor d = (p.centres - t.centres).abs().sum(-1).reshape({-1}).to(torch::kDouble);
+  const torch::Tensor v = t.visibility.reshape({-1}).to(torch::kDouble);
+  const torch::Tensor fg = (t.class_ids.defined() ? (t.class_ids.reshape({-1}) >= 0)
+                                                  : (v > 0)).to(torch::kDouble);
+  for (double g : {0.0, 1.0, 2.0}) {
+    LossOptions lo;
+    lo.visibility_power = g;
+    const torch::Tensor w = v.pow(g) * fg;
+    const double want = (d * w).sum().item<double>() / w.sum().item<double>() * lo.translation_weight;
+    EXPECT_NEAR(compute_loss(p, t, classes, lo).translation.item<double>(), want, 1e-4 * want) << g;
+  }
+  LossOptions bad;
+  bad.visibility_power = -0.5;
+  EXPECT_THROW(compute_loss(p, t, classes, bad), Error);
+  bad.visibility_power = std::nan("");
+  EXPECT_THROW(compute_loss(p, t, classes, bad), Error);
+}
+
 TEST(Loss, PointsOfWeightZeroAddNothing) {
   std::mt19937_64 rng(9);
   for (int64_t nc : {1, 2}) {

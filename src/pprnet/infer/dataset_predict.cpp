@@ -7,6 +7,7 @@
 #include "pprnet/data/dataset.h"
 #include "pprnet/data/scene_crop.h"
 #include "pprnet/infer/overlay.h"
+#include "pprnet/infer/point_file.h"
 
 #include <fmt/format.h>
 
@@ -97,6 +98,9 @@ DatasetPredictReport predict_dataset(const Predictor& predictor, const DatasetPr
     if (o.overlays)
       io::write_png_rgb((fs::path(o.out_dir) / (name + ".png")).string(),
                         draw_overlay(r, predictor.classes(), &in.depth));
+    if (o.point_labels)
+      write_labelled_points_ply((fs::path(o.out_dir) / (name + ".points.ply")).string(), r.points,
+                                r.point_detection, "detection");
     ++rep.scenes;
     rep.detections += static_cast<int64_t>(r.detections.size());
     if (r.cloud_points == 0) ++rep.empty_clouds;

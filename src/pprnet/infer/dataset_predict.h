@@ -30,6 +30,12 @@ struct DatasetPredictOptions {
   bool progress = true;               ///< progress line (scenes, rate, ETA)
   /// Also write OUT/NAME.png overlays (overlay.h).
   bool overlays = false;
+  /// Also write OUT/NAME.points.ply: the network's input points (every
+  /// pass's, camera frame) with the index of the detection each joined
+  /// (property `detection`, into NAME.json's list; −1: none — dropped by
+  /// the visibility threshold or in no cluster). For finding out why a part
+  /// was missed: are its points in a neighbour's detection or in none?
+  bool point_labels = false;
 };
 
 struct DatasetPredictReport {

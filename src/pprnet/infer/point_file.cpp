@@ -1,6 +1,7 @@
 #include "pprnet/infer/point_file.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/io/json_io.h"
 #include "pprnet/io/binary_scalar.h"
 
 #include <algorithm>
@@ -341,6 +342,33 @@ std::vector<Vec3f> read_point_file(const std::string& path) {
   if (ext == ".ply") return read_ply_points(path);
   if (ext == ".pcd") return read_pcd_points(path);
   fail("point cloud file {}: unknown extension (expected .ply or .pcd)", path);
+}
+
+void write_labelled_points_ply(const std::string& path, const std::vector<Vec3f>& points,
+                               const std::vector<int32_t>& labels, const std::string& label_name) {
+  PPRNET_CHECK(points.size() == labels.size(), "{}: {} points but {} labels", path, points.size(),
+               labels.size());
+  PPRNET_CHECK(!label_name.empty() && label_name.find_first_of(" \t\r\n") == std::string::npos,
+               "{}: label property name \"{}\" must be one word", path, label_name);
+  std::string out = fmt::format(
+      "ply\nformat binary_little_endian 1.0\ncomment pprnet\nelement vertex {}\nproperty float "
+      "x\nproperty float y\nproperty float z\nproperty int {}\nend_header\n",
+      points.size(), label_name);
+  const size_t head = out.size();
+  out.resize(head + points.size() * 16);
+  char* p = out.data() + head;
+  auto put = [&p](const void* v) {  // little-endian hosts (x86, arm64)
+    std::memcpy(p, v, 4);
+    p += 4;
+  };
+  for (size_t i = 0; i < points.size(); ++i) {
+    const float x = points[i].x(), y = points[i].y(), z = points[i].z();
+    put(&x);
+    put(&y);
+    put(&z);
+    put(&labels[i]);
+  }
+  io::write_file_atomic(path, out);
 }
 
 }  // namespace pprnet::infer

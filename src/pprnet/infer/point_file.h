@@ -14,10 +14,15 @@
 //   FIELDS must include x y z; SIZE/TYPE/COUNT per field; WIDTH × HEIGHT
 //   points (or POINTS).
 // Errors (pprnet::Error) name the file and the header line or point at fault.
+//
+// Writing: write_labelled_points_ply — binary little-endian PLY, float x y z
+// and an int property per point (`predict --point-labels`: the detection
+// each network point joined, −1 none); read back by read_ply_points.
 #pragma once
 
 #include "pprnet/geometry/types.h"
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -30,5 +35,11 @@ std::vector<Vec3f> read_pcd_points(const std::string& path);
 /// From memory; `where` names the source in errors.
 std::vector<Vec3f> parse_ply_points(const std::string& bytes, const std::string& where);
 std::vector<Vec3f> parse_pcd_points(const std::string& bytes, const std::string& where);
+
+/// Writes `points` with one int32 property `label_name` each (as many
+/// labels as points, else pprnet::Error), atomically.
+void write_labelled_points_ply(const std::string& path, const std::vector<Vec3f>& points,
+                               const std::vector<int32_t>& labels,
+                               const std::string& label_name = "label");
 
 }  // namespace pprnet::infer

@@ -117,7 +117,11 @@ LossTerms compute_loss(const NetOutput& pred, const LossTargets& target,
       valid = per_point;
     }
   }
-  const torch::Tensor w = vis * valid;
+  PPRNET_CHECK(std::isfinite(o.visibility_power) && o.visibility_power >= 0 &&
+                   o.visibility_power <= 2,
+               "loss: the visibility power must be in [0, 2], got {}", o.visibility_power);
+  const torch::Tensor w =
+      (o.visibility_power == 1.0 ? vis : vis.clamp_min(0).pow(o.visibility_power)) * valid;
   const torch::Tensor wsum = w.sum().clamp_min(1e-12);
   // The pose terms' weights: w, or w × (s̄ / s_k)^β (size normalisation,
   // LossOptions::size_norm) scaled so that their sum stays Σ w.

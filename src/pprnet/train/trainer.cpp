@@ -376,6 +376,7 @@ TrainReport train(const TrainOptions& o) {
   lo.semantic_weight = o.w_semantic;
   lo.class_balance = o.class_balance;
   lo.size_norm = o.size_norm;
+  lo.visibility_power = o.visibility_power;
   for (int c = 0; c < train_set.num_classes(); ++c) {
     const double s = train_set.poseutils()[c].distance_threshold;
     PPRNET_CHECK(o.size_norm == 0 || (std::isfinite(s) && s > 0),
@@ -441,6 +442,7 @@ TrainReport train(const TrainOptions& o) {
                       {"epochs", o.epochs}, {"batch", o.batch}, {"lr", o.lr},
                       {"world_size", W}, {"seed", o.seed}, {"config", model::to_json(cfg)},
                       {"class_balance", o.class_balance}, {"size_norm", o.size_norm},
+                      {"visibility_power", o.visibility_power},
                       {"scenes", n}, {"steps_per_epoch", steps_per_epoch}};
     io::write_json_file((run / "options.json").string(), opts_json);
   }

@@ -111,6 +111,8 @@ struct TrainOptions {
   /// Size normalisation β (model::LossOptions::size_norm): 0 = the paper;
   /// the class sizes are the dataset's pass thresholds (poseutils).
   double size_norm = 0;
+  /// Visibility power γ (model::LossOptions::visibility_power): 1 = the paper.
+  double visibility_power = 1;
   DistributedOptions distributed;
   /// Test seam: called after each optimiser step with the global step;
   /// throwing from it stops training at once, as a kill would (no checkpoint).
