@@ -206,7 +206,7 @@ void SampleSet::add_folder(const data::SileaneDataset& ds, const std::string& da
     files_.push_back(f.string());
     folder_.push_back(folder);
   }
-  }
+}
 
 cloud::Sample subsample(const cloud::Sample& s, size_t n, uint64_t seed) {
   const size_t N = s.num_points();
