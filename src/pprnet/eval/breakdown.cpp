@@ -186,6 +186,14 @@ ErrorBreakdown error_breakdown(const std::vector<SceneInput>& scenes, const Pose
       return (in.results[pos[k]].T_world_obj.t - in.gt[t].T_world_obj.t).norm();
     };
 
+    // Each positive's part: the truth whose centre is nearest (ties: the
+    // lowest index), hidden truths included.
+    std::vector<int> owner(n, -1);
+    for (int k = 0; k < n; ++k) {
+      double best = kInf;
+      for (int u = 0; u < m; ++u)
+        if (const double d = centre_dist(k, u); d < best) best = d, owner[k] = u;
+    }
     std::vector<char> found(m, 0);
     for (int k = 0; k < n; ++k) {
       const int t = near_truth[k];
@@ -207,10 +215,8 @@ ErrorBreakdown error_breakdown(const std::vector<SceneInput>& scenes, const Pose
         ++b.fp_duplicate;
         continue;
       }
-      int c = -1;
-      double dc = kInf;
-      for (int u = 0; u < m; ++u)
-        if (const double d = centre_dist(k, u); d < dc) dc = d, c = u;
+      const int c = owner[k];
+      const double dc = c >= 0 ? centre_dist(k, c) : kInf;
       if (finite_group && c >= 0 && dc <= kNearFactor * thr)
         offsets.push_back(canonical_offset(pu.G, in.results[pos[k]].T_world_obj, in.gt[c].T_world_obj));
       if (c >= 0 && dc <= thr) {
@@ -223,14 +229,6 @@ ErrorBreakdown error_breakdown(const std::vector<SceneInput>& scenes, const Pose
       } else {
         ++b.fp_background;
       }
-    }
-    // Each positive's part: the truth whose centre is nearest (ties: the
-    // lowest index), hidden truths included.
-    std::vector<int> owner(n, -1);
-    for (int k = 0; k < n; ++k) {
-      double best = kInf;
-      for (int u = 0; u < m; ++u)
-        if (const double d = centre_dist(k, u); d < best) best = d, owner[k] = u;
     }
     for (int t = 0; t < m; ++t) {
       if (!to_find[t] || found[t]) continue;

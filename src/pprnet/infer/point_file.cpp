@@ -1,8 +1,8 @@
 #include "pprnet/infer/point_file.h"
 
 #include "pprnet/core/error.h"
-#include "pprnet/io/json_io.h"
 #include "pprnet/io/binary_scalar.h"
+#include "pprnet/io/json_io.h"
 
 #include <algorithm>
 #include <cctype>
