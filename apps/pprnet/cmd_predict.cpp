@@ -34,7 +34,7 @@ struct PredictCli {
   pprnet::cli::CropCli crop;
   pprnet::infer::PredictOptions opt;
   bool icp = false, no_pick = false, ideal_depth = false, overlays = false, point_labels = false,
-       quiet = false,
+       point_votes = false, quiet = false,
        force = false;
   int64_t scenes = -1;
   int threads = 0;
@@ -71,7 +71,8 @@ void run_predict(PredictCli& c) {
     o.use_ideal_depth = c.ideal_depth;
     o.max_scenes = c.scenes;
     o.overlays = c.overlays;
-    o.point_labels = c.point_labels;
+    o.point_labels = c.point_labels || c.point_votes;
+    o.point_votes = c.point_votes;
     o.progress = !c.quiet;
     const auto rep = infer::predict_dataset(predictor, o);
     std::printf("%lld scenes, %lld detections, results in %s (%.1f s)\n",
@@ -82,6 +83,9 @@ void run_predict(PredictCli& c) {
     return;
   }
 
+  PPRNET_CHECK(!c.point_labels && !c.point_votes && !c.overlays,
+               "--point-labels, --point-votes and --overlays are for --dataset runs (one scene: "
+               "--overlay FILE)");
   PPRNET_CHECK(c.depth.empty() != c.cloud.empty(),
                "give one input: --depth PNG (with --camera), --cloud FILE, or --dataset DIR");
   infer::PredictResult r;
@@ -150,6 +154,9 @@ void setup(CLI::App& root) {
   cmd->add_flag("--point-labels", c->point_labels,
                 "With --dataset: also write OUT/NAME.points.ply, the network's points with the "
                 "detection each joined (-1: none)");
+  cmd->add_flag("--point-votes", c->point_votes,
+                "With --dataset: --point-labels and each point's vote too (predicted centre cx cy "
+                "cz, rotation r00..r22, visibility, class, confidence)");
   cmd->add_flag("--force", c->force, "With --dataset: overwrite a results folder that holds files");
   cmd->add_option("--objects", c->objects,
                   "Folder with the class meshes (objects/<name>/mesh.ply); default: --dataset");

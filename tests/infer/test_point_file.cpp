@@ -149,5 +149,52 @@ TEST(PointFile, LabelledPointsRoundTripAndKeepTheirLabels) {
   EXPECT_FALSE(std::filesystem::exists(path));
 }
 
+TEST(PointFile, PointsWithPropertiesKeepEachInItsOrderAndRefuseBadOnes) {
+  const auto pts = random_points(33, 5);
+  PlyProperty det{"detection", {}, {}}, vis{"visibility", {}, {}}, cx{"cx", {}, {}};
+  for (size_t i = 0; i < pts.size(); ++i) {
+    det.ints.push_back(static_cast<int32_t>(i) - 3);
+    vis.floats.push_back(0.25f * static_cast<float>(i));
+    cx.floats.push_back(-static_cast<float>(i));
+  }
+  const auto path = (std::filesystem::temp_directory_path() /
+                     ("pprnet_props_" + std::to_string(::getpid()) + ".ply"))
+                        .string();
+  write_points_ply(path, pts, {det, vis, cx});
+  const auto back = read_ply_points(path);
+  ASSERT_EQ(back.size(), pts.size());
+  for (size_t i = 0; i < pts.size(); ++i) EXPECT_EQ(back[i], pts[i]) << i;
+  std::ifstream in(path, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(bytes.find("property float z\nproperty int detection\nproperty float visibility\n"
+                       "property float cx\nend_header\n"),
+            std::string::npos);
+  const size_t head = bytes.find("end_header\n") + 11;
+  ASSERT_EQ(bytes.size(), head + 24 * pts.size());
+  for (size_t i = 0; i < pts.size(); ++i) {
+    int32_t l;
+    float v, c;
+    std::memcpy(&l, bytes.data() + head + 24 * i + 12, 4);
+    std::memcpy(&v, bytes.data() + head + 24 * i + 16, 4);
+    std::memcpy(&c, bytes.data() + head + 24 * i + 20, 4);
+    EXPECT_EQ(l, det.ints[i]) << i;
+    EXPECT_EQ(v, vis.floats[i]) << i;
+    EXPECT_EQ(c, cx.floats[i]) << i;
+  }
+  std::filesystem::remove(path);
+  PlyProperty both = det;
+  both.floats = vis.floats;
+  PlyProperty none{"none", {}, {}};
+  PlyProperty short_one = vis;
+  short_one.floats.pop_back();
+  PlyProperty spaced = vis;
+  spaced.name = "two words";
+  for (const auto& bad : std::vector<std::vector<PlyProperty>>{
+           {both}, {none}, {short_one}, {spaced}, {vis, vis}, {PlyProperty{"x", {}, vis.floats}}}) {
+    EXPECT_THROW(write_points_ply(path, pts, bad), Error);
+    EXPECT_FALSE(std::filesystem::exists(path));
+  }
+}
+
 }  // namespace
 }  // namespace pprnet::infer

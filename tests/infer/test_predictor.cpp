@@ -580,6 +580,78 @@ TEST_F(InferTest, DatasetPredictionWritesOneFilePerScene) {
   EXPECT_NO_THROW(eval::evaluate(scenes, ds.poseutils(0)));
 }
 
+// --point-votes: the same points and labels as --point-labels, and each
+// point's vote as the clustering saw it — a detection's centre is its
+// members' mean vote (every member counts: no confidence head, no ICP), and
+// every vote's rotation is a rotation.
+TEST_F(InferTest, DatasetPredictionWritesEachPointsVote) {
+  const Predictor p(model_);
+  DatasetPredictOptions o;
+  o.dataset_dir = data_;
+  o.predict = permissive();
+  o.progress = false;
+  o.max_scenes = 1;
+  o.point_labels = true;
+  o.out_dir = (root_ / "labels_only").string();
+  predict_dataset(p, o);
+  o.point_votes = true;
+  o.out_dir = (root_ / "votes").string();
+  predict_dataset(p, o);
+  const std::string name = data::SileaneDataset(data_).scene_names().front();
+  auto read = [&](const std::string& dir) {
+    std::ifstream in(fs::path(dir) / (name + ".points.ply"), std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  };
+  const std::string lab = read((root_ / "labels_only").string());
+  const std::string vot = read(o.out_dir);
+  const std::string columns =
+      "property int detection\nproperty float cx\nproperty float cy\nproperty float cz\n"
+      "property float r00\n";
+  ASSERT_NE(vot.find(columns), std::string::npos);
+  ASSERT_NE(vot.find("property float visibility\nend_header\n"), std::string::npos)
+      << "one class, no confidence head: no class or confidence column";
+  const size_t hl = lab.find("end_header\n") + 11, hv = vot.find("end_header\n") + 11;
+  const size_t n = (lab.size() - hl) / 16;
+  ASSERT_GT(n, 0u);
+  constexpr size_t kStride = 4 * (3 + 1 + 3 + 9 + 1);
+  ASSERT_EQ(vot.size(), hv + kStride * n);
+  auto f = [&](size_t i, size_t k) {
+    float v;
+    std::memcpy(&v, vot.data() + hv + kStride * i + 4 * k, 4);
+    return v;
+  };
+  std::ifstream js(fs::path(o.out_dir) / (name + ".json"));
+  const auto dets = nlohmann::json::parse(js);
+  ASSERT_FALSE(dets.empty());
+  std::vector<Vec3> sum(dets.size(), Vec3::Zero());
+  std::vector<int64_t> count(dets.size(), 0);
+  for (size_t i = 0; i < n; ++i) {
+    EXPECT_EQ(std::memcmp(lab.data() + hl + 16 * i, vot.data() + hv + kStride * i, 16), 0) << i;
+    int32_t l;
+    std::memcpy(&l, vot.data() + hv + kStride * i + 12, 4);
+    Mat3 R;
+    for (int k = 0; k < 9; ++k) R(k / 3, k % 3) = f(i, 7 + static_cast<size_t>(k));
+    EXPECT_NEAR((R * R.transpose() - Mat3::Identity()).norm(), 0, 1e-4) << i;
+    EXPECT_NEAR(R.determinant(), 1, 1e-4) << i;
+    const float v = f(i, 16);
+    EXPECT_TRUE(std::isfinite(v)) << i;
+    if (l < 0) continue;
+    sum[static_cast<size_t>(l)] += Vec3(f(i, 4), f(i, 5), f(i, 6));
+    ++count[static_cast<size_t>(l)];
+  }
+  for (size_t k = 0; k < dets.size(); ++k) {
+    ASSERT_GT(count[k], 0) << k;
+    const auto& t = dets[k].at("t_cam");
+    const Vec3 mean = sum[k] / static_cast<double>(count[k]);
+    for (int a = 0; a < 3; ++a)
+      EXPECT_NEAR(mean[a], t[static_cast<size_t>(a)].get<double>(), 1e-4) << k << " axis " << a;
+  }
+  DatasetPredictOptions bad = o;
+  bad.point_labels = false;
+  bad.out_dir = (root_ / "votes_alone").string();
+  EXPECT_THROW(predict_dataset(p, bad), Error);
+}
+
 // A crop a user has, without the ground truth: a box that holds no point
 // gives zero detections (counted and warned), never an error or a fall-back.
 TEST_F(InferTest, DatasetPredictionWithAnEmptyCropGivesNoDetections) {

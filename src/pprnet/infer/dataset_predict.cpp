@@ -69,6 +69,34 @@ void check_results_destination(const std::string& out, const std::string& datase
          out);
 }
 
+namespace {
+
+// The columns of NAME.points.ply (DatasetPredictOptions::point_labels / point_votes).
+std::vector<PlyProperty> point_properties(const PredictResult& r, bool votes) {
+  std::vector<PlyProperty> props;
+  props.push_back({"detection", r.point_detection, {}});
+  if (!votes) return props;
+  const PointVotes& v = r.votes;
+  const size_t n = r.points.size();
+  PPRNET_CHECK(v.centres.size() == 3 * n && v.rotations.size() == 9 * n && v.visibility.size() == n,
+               "point votes: {} points but {} centres, {} rotations, {} visibilities", n,
+               v.centres.size() / 3, v.rotations.size() / 9, v.visibility.size());
+  auto column = [&](std::string name, const std::vector<float>& src, size_t stride, size_t k) {
+    PlyProperty p{std::move(name), {}, {}};
+    p.floats.resize(n);
+    for (size_t i = 0; i < n; ++i) p.floats[i] = src[stride * i + k];
+    props.push_back(std::move(p));
+  };
+  for (size_t k = 0; k < 3; ++k) column(std::string("c") + "xyz"[k], v.centres, 3, k);
+  for (size_t k = 0; k < 9; ++k) column(fmt::format("r{}{}", k / 3, k % 3), v.rotations, 9, k);
+  column("visibility", v.visibility, 1, 0);
+  if (!v.classes.empty()) props.push_back({"class", v.classes, {}});
+  if (!v.confidence.empty()) column("confidence", v.confidence, 1, 0);
+  return props;
+}
+
+}  // namespace
+
 DatasetPredictReport predict_dataset(const Predictor& predictor, const DatasetPredictOptions& o) {
   const Stopwatch t0;
   PPRNET_CHECK(!o.out_dir.empty(), "predict_dataset: no output folder given");
@@ -81,6 +109,10 @@ DatasetPredictReport predict_dataset(const Predictor& predictor, const DatasetPr
   PPRNET_CHECK(fs::is_directory(o.out_dir), "cannot create the output folder {}: {}", o.out_dir,
                ec.message());
   data::SceneCropper cropper(ds, o.crop);
+  PPRNET_CHECK(!o.point_votes || o.point_labels,
+               "predict_dataset: point_votes is written into the point_labels file: set both");
+  PredictOptions popt = o.predict;
+  popt.keep_votes = popt.keep_votes || o.point_votes;
   DatasetPredictReport rep;
   Progress progress("predict", static_cast<int64_t>(names.size()), "scenes");
   progress.set_enabled(o.progress);
@@ -89,7 +121,7 @@ DatasetPredictReport predict_dataset(const Predictor& predictor, const DatasetPr
     PredictResult r;
     try {
       in = cropper.load(name, o.use_ideal_depth);
-      r = predictor.predict_depth(in.depth, in.camera, o.predict, in.crop.options,
+      r = predictor.predict_depth(in.depth, in.camera, popt, in.crop.options,
                                   in.crop.segmentation());
     } catch (const Error& e) {
       fail("scene {}: {}", name, e.what());
@@ -99,8 +131,8 @@ DatasetPredictReport predict_dataset(const Predictor& predictor, const DatasetPr
       io::write_png_rgb((fs::path(o.out_dir) / (name + ".png")).string(),
                         draw_overlay(r, predictor.classes(), &in.depth));
     if (o.point_labels)
-      write_labelled_points_ply((fs::path(o.out_dir) / (name + ".points.ply")).string(), r.points,
-                                r.point_detection, "detection");
+      write_points_ply((fs::path(o.out_dir) / (name + ".points.ply")).string(), r.points,
+                       point_properties(r, o.point_votes));
     ++rep.scenes;
     rep.detections += static_cast<int64_t>(r.detections.size());
     if (r.cloud_points == 0) ++rep.empty_clouds;

@@ -36,6 +36,12 @@ struct DatasetPredictOptions {
   /// the visibility threshold or in no cluster). For finding out why a part
   /// was missed: are its points in a neighbour's detection or in none?
   bool point_labels = false;
+  /// With point_labels: the file also holds each point's vote, as the
+  /// clustering saw it — float cx cy cz (the predicted centre, camera frame,
+  /// metres), r00 … r22 (the predicted rotation, row-major, object →
+  /// camera), visibility, and when the network has them int class and float
+  /// confidence. Is a missed part's vote its own pose or its neighbour's?
+  bool point_votes = false;
 };
 
 struct DatasetPredictReport {

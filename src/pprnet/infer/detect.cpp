@@ -335,6 +335,19 @@ PredictResult detect_instances(const cluster::PointPredictions& p,
                  "detect_instances: {} points for {} predictions", p.points->size(), n);
     res.points = *p.points;
   }
+  if (o.keep_votes && n > 0) {
+    PPRNET_CHECK(p.centres && p.rotations && p.visibility,
+                 "detect_instances: keep_votes needs the centres, rotations and visibilities");
+    const auto un = static_cast<size_t>(n);
+    res.votes.centres.assign(p.centres, p.centres + 3 * un);
+    res.votes.rotations.assign(p.rotations, p.rotations + 9 * un);
+    res.votes.visibility.assign(p.visibility, p.visibility + un);
+    if (p.classes) {
+      res.votes.classes.resize(un);
+      for (size_t i = 0; i < un; ++i) res.votes.classes[i] = static_cast<int32_t>(p.classes[i]);
+    }
+    if (p.confidence) res.votes.confidence.assign(p.confidence, p.confidence + un);
+  }
   const cluster::ClusterOptions co = o.cluster_options();
   const std::vector<cluster::ClassSymmetry> syms = cluster_classes(classes, o);
 

@@ -219,6 +219,9 @@ struct PredictOptions {
   /// Metres each core is grown by; 0 = half the largest class diameter (a
   /// part whose points lie in the core is then seen whole).
   double tile_margin = 0;
+  /// Keep every point's vote in PredictResult::votes (`predict
+  /// --point-votes`: what the network said where an instance was missed).
+  bool keep_votes = false;
 
   /// Throws pprnet::Error naming the first invalid field.
   void validate() const;
@@ -263,12 +266,23 @@ struct Detection {
   std::string pick_reason;
 };
 
+/// The network's per-point votes, as clustering saw them (PredictOptions::
+/// keep_votes; empty otherwise), one entry per PredictResult::points.
+struct PointVotes {
+  std::vector<float> centres;     ///< [N,3] the predicted object centre, camera frame, metres
+  std::vector<float> rotations;   ///< [N,9] row-major object → camera rotation
+  std::vector<float> visibility;  ///< [N]
+  std::vector<int32_t> classes;   ///< [N] argmax class (empty: one class)
+  std::vector<float> confidence;  ///< [N] confidence head (empty: none)
+};
+
 struct PredictResult {
   std::vector<Detection> detections;  ///< decreasing score
   /// The network's N input points (camera frame, metres) and, per point, the
   /// detection it belongs to (-1: none) — the overlay colours these.
   std::vector<Vec3f> points;
   std::vector<int32_t> point_detection;
+  PointVotes votes;                ///< with PredictOptions::keep_votes
   int64_t cloud_points = 0;        ///< points after cropping, before resampling
   int64_t dropped_non_finite = 0;  ///< NaN/Inf (or beyond cloud::kMaxPointCoordinate) points dropped
   Camera camera;                   ///< the camera of the scene

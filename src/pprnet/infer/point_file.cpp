@@ -344,19 +344,32 @@ std::vector<Vec3f> read_point_file(const std::string& path) {
   fail("point cloud file {}: unknown extension (expected .ply or .pcd)", path);
 }
 
-void write_labelled_points_ply(const std::string& path, const std::vector<Vec3f>& points,
-                               const std::vector<int32_t>& labels, const std::string& label_name) {
-  PPRNET_CHECK(points.size() == labels.size(), "{}: {} points but {} labels", path, points.size(),
-               labels.size());
-  PPRNET_CHECK(!label_name.empty() && label_name.find_first_of(" \t\r\n") == std::string::npos,
-               "{}: label property name \"{}\" must be one word", path, label_name);
-  std::string out = fmt::format(
+void write_points_ply(const std::string& path, const std::vector<Vec3f>& points,
+                      const std::vector<PlyProperty>& properties) {
+  std::string header = fmt::format(
       "ply\nformat binary_little_endian 1.0\ncomment pprnet\nelement vertex {}\nproperty float "
-      "x\nproperty float y\nproperty float z\nproperty int {}\nend_header\n",
-      points.size(), label_name);
-  const size_t head = out.size();
-  out.resize(head + points.size() * 16);
-  char* p = out.data() + head;
+      "x\nproperty float y\nproperty float z\n",
+      points.size());
+  std::vector<std::string> names = {"x", "y", "z"};
+  for (const auto& pr : properties) {
+    PPRNET_CHECK(!pr.name.empty() && pr.name.find_first_of(" \t\r\n") == std::string::npos,
+                 "{}: property name \"{}\" must be one word", path, pr.name);
+    PPRNET_CHECK(std::find(names.begin(), names.end(), pr.name) == names.end(),
+                 "{}: property \"{}\" given twice", path, pr.name);
+    names.push_back(pr.name);
+    PPRNET_CHECK(pr.ints.empty() != pr.floats.empty(),
+                 "{}: property \"{}\" needs either int or float values (not {})", path, pr.name,
+                 pr.ints.empty() ? "neither" : "both");
+    const size_t count = pr.ints.empty() ? pr.floats.size() : pr.ints.size();
+    PPRNET_CHECK(count == points.size(), "{}: {} points but {} values of \"{}\"", path,
+                 points.size(), count, pr.name);
+    header += fmt::format("property {} {}\n", pr.ints.empty() ? "float" : "int", pr.name);
+  }
+  header += "end_header\n";
+  const size_t stride = 4 * (3 + properties.size());
+  std::string out = header;
+  out.resize(header.size() + points.size() * stride);
+  char* p = out.data() + header.size();
   auto put = [&p](const void* v) {  // little-endian hosts (x86, arm64)
     std::memcpy(p, v, 4);
     p += 4;
@@ -366,9 +379,17 @@ void write_labelled_points_ply(const std::string& path, const std::vector<Vec3f>
     put(&x);
     put(&y);
     put(&z);
-    put(&labels[i]);
+    for (const auto& pr : properties) put(pr.ints.empty() ? static_cast<const void*>(&pr.floats[i])
+                                                          : static_cast<const void*>(&pr.ints[i]));
   }
   io::write_file_atomic(path, out);
+}
+
+void write_labelled_points_ply(const std::string& path, const std::vector<Vec3f>& points,
+                               const std::vector<int32_t>& labels, const std::string& label_name) {
+  PPRNET_CHECK(points.size() == labels.size(), "{}: {} points but {} labels", path, points.size(),
+               labels.size());
+  write_points_ply(path, points, {PlyProperty{label_name, labels, {}}});
 }
 
 }  // namespace pprnet::infer

@@ -15,9 +15,10 @@
 //   points (or POINTS).
 // Errors (pprnet::Error) name the file and the header line or point at fault.
 //
-// Writing: write_labelled_points_ply — binary little-endian PLY, float x y z
-// and an int property per point (`predict --point-labels`: the detection
-// each network point joined, −1 none); read back by read_ply_points.
+// Writing: write_points_ply — binary little-endian PLY, float x y z and
+// named int / float properties per point (`predict --point-labels`: the
+// detection each network point joined, −1 none; `--point-votes`: also each
+// point's vote); read back by read_ply_points (x y z) or any PLY reader.
 #pragma once
 
 #include "pprnet/geometry/types.h"
@@ -35,6 +36,22 @@ std::vector<Vec3f> read_pcd_points(const std::string& path);
 /// From memory; `where` names the source in errors.
 std::vector<Vec3f> parse_ply_points(const std::string& bytes, const std::string& where);
 std::vector<Vec3f> parse_pcd_points(const std::string& bytes, const std::string& where);
+
+/// One per-point property for write_points_ply: `ints` (PLY int) or
+/// `floats` (PLY float), as many values as points.
+struct PlyProperty {
+  std::string name;
+  std::vector<int32_t> ints;
+  std::vector<float> floats;
+};
+
+/// Writes `points` (float x y z) and then `properties` in their order, one
+/// value of each per point, binary little-endian, atomically. Throws
+/// pprnet::Error (naming the file and the property) for a count that is not
+/// the points', a property with both or neither kind of values, or a name
+/// that is not one word or repeats.
+void write_points_ply(const std::string& path, const std::vector<Vec3f>& points,
+                      const std::vector<PlyProperty>& properties);
 
 /// Writes `points` with one int32 property `label_name` each (as many
 /// labels as points, else pprnet::Error), atomically.
