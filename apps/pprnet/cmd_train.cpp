@@ -111,10 +111,10 @@ void setup(CLI::App& root) {
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   cmd->add_option("--visibility-power", o->visibility_power,
-                  "Visibility power γ in [0, 2]: the pose terms weigh a point by its visibility "
+                  "Visibility power γ in [-1, 2]: the pose terms weigh a point by its visibility "
                   "label^γ (1 = the paper: a half-hidden part counts a quarter; 0 = every part "
-                  "point alike)")
-      ->check(CLI::Range(0.0, 2.0))
+                  "point alike; < 0 = hidden parts' points more, the label floored at 0.05)")
+      ->check(CLI::Range(-1.0, 2.0))
       ->capture_default_str();
   cmd->add_option("--size-norm", o->size_norm,
                   "Size normalisation β in [0, 1]: weigh each point's pose errors by (mean "

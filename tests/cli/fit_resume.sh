@@ -88,6 +88,14 @@ grep -q '"confidence_select": 1.5' "$T/badmodel2/inference.json" || fail "the te
 if "$EXE" predict --model "$T/badmodel2/model.ckpt" --dataset "$T/work/test" --out "$T/pred7" \
   > "$T/out7" 2> "$T/err7"; then fail "predict took a bad confidence_select"; fi
 grep -q "badmodel2/inference.json: confidence_select 1.5" "$T/err7" || fail "the error does not name the file: $(cat "$T/err7")"
+# The per-point files are for --dataset runs: one scene with them is refused.
+SCENE=$(ls "$T/work/test/depth" | head -1)
+if "$EXE" predict --model "$T/model/model.ckpt" --depth "$T/work/test/depth/$SCENE" \
+  --camera "$T/work/test/camera_params.txt" --out "$T/one.json" --point-votes > "$T/out8" 2> "$T/err8"; then
+  fail "predict --depth took --point-votes"
+fi
+grep -q -- "--point-votes.*--dataset" "$T/err8" || fail "the refusal does not say why: $(cat "$T/err8")"
+[ ! -e "$T/one.json" ] || fail "a results file was written despite the refusal"
 
 # 3. A changed option is refused, naming it; the finished fit is untouched.
 if "$EXE" "${ARGS[@]}" --seed 7 > "$T/out3" 2> "$T/err3"; then

@@ -234,15 +234,17 @@ TEST(Loss, VisibilityPowerWeighsPointsByTheirLabelToThatPower) {
   const torch::Tensor v = t.visibility.reshape({-1}).to(torch::kDouble);
   const torch::Tensor fg = (t.class_ids.defined() ? (t.class_ids.reshape({-1}) >= 0)
                                                   : (v > 0)).to(torch::kDouble);
-  for (double g : {0.0, 1.0, 2.0}) {
+  for (double g : {-1.0, -0.5, 0.0, 1.0, 2.0}) {
     LossOptions lo;
     lo.visibility_power = g;
-    const torch::Tensor w = v.pow(g) * fg;
+    // Below 0 the label is floored (else the background's 0 gives inf × 0).
+    const torch::Tensor w = (g < 0 ? v.clamp_min(kNegativePowerFloor) : v).pow(g) * fg;
+    ASSERT_TRUE(torch::isfinite(w).all().item<bool>()) << g;
     const double want = (d * w).sum().item<double>() / w.sum().item<double>() * lo.translation_weight;
     EXPECT_NEAR(compute_loss(p, t, classes, lo).translation.item<double>(), want, 1e-4 * want) << g;
   }
   LossOptions bad;
-  bad.visibility_power = -0.5;
+  bad.visibility_power = -1.5;
   EXPECT_THROW(compute_loss(p, t, classes, bad), Error);
   bad.visibility_power = std::nan("");
   EXPECT_THROW(compute_loss(p, t, classes, bad), Error);

@@ -38,6 +38,10 @@ enum class RotationNorm {
   Frobenius  ///< sqrt(Σ entries² + eps)
 };
 
+/// LossOptions::visibility_power < 0: labels below this are raised to it
+/// first (a point's weight is at most this^γ; 20 at γ = −1).
+inline constexpr double kNegativePowerFloor = 0.05;
+
 struct LossOptions {
   double translation_weight = 200.0;  ///< on metres (reference: 200/1000 on mm)
   double rotation_weight = 200.0;
@@ -69,13 +73,15 @@ struct LossOptions {
   /// fails for the hex nut (2.4 mm). β = 1 weighs each class's errors in
   /// units of its own threshold. Without effect for one class.
   double size_norm = 0.0;
-  /// Visibility power γ ∈ [0, 2] (our addition; 1 = the paper): the pose
+  /// Visibility power γ ∈ [−1, 2] (our addition; 1 = the paper): the pose
   /// and semantic terms weigh a point by v̂^γ instead of v̂. With γ = 1 an
   /// instance enters the pose terms as n_i·v̂_i ∝ n_i² (v̂ = n_i / n_max): a
   /// part half hidden counts a quarter of a whole one. γ = 0 weighs every
-  /// part point alike (an instance ∝ n_i). Session 19 measured, on the
-  /// L-bracket, that the parts the model misses are the partly hidden ones
-  /// (docs/evaluation.md): this knob trains on them harder.
+  /// part point alike (an instance ∝ n_i); γ < 0 weighs a hidden part's
+  /// points above a whole one's, by max(v̂, kNegativePowerFloor)^γ.
+  /// Session 19 measured, on the L-bracket, that the parts the model misses
+  /// are the partly hidden ones (docs/evaluation.md): this knob trains on
+  /// them harder.
   double visibility_power = 1.0;
   /// Per class, metres (> 0); needed when size_norm > 0 and there are
   /// several classes.
