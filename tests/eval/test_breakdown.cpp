@@ -92,6 +92,18 @@ TEST(ErrorBreakdown, CountsAreTheProtocolsAndTheCausesAddUp) {
       int in_bins = 0;
       for (int x : b.fp_orientation_angles) in_bins += x;
       EXPECT_EQ(in_bins, b.fp_orientation + b.fp_orientation_hidden);
+      int to_find = 0, found = 0;
+      for (int k = 0; k < ErrorBreakdown::kOcclusionBins; ++k) {
+        to_find += b.to_find_by_occlusion[static_cast<size_t>(k)];
+        found += b.found_by_occlusion[static_cast<size_t>(k)];
+        EXPECT_LE(b.found_by_occlusion[static_cast<size_t>(k)],
+                  b.to_find_by_occlusion[static_cast<size_t>(k)]);
+        if (k >= 5) {
+          EXPECT_EQ(b.to_find_by_occlusion[static_cast<size_t>(k)], 0) << "above 0.5";
+        }
+      }
+      EXPECT_EQ(to_find, b.num_to_find);
+      EXPECT_EQ(found, b.tp);
       checked += b.fp > 0 && b.tp > 0;
     }
   }
@@ -135,6 +147,19 @@ TEST(ErrorBreakdown, EachCauseIsRecognised) {
   EXPECT_EQ(b.fn_missed_occluded, 1);
   EXPECT_NEAR(b.tp_centre_error_median, 0.0, 1e-12);
   EXPECT_NEAR(b.tp_angle_deg_median, 0.0, 1e-6);
+  // By occlusion: A, B, C, E, H at 0.1 (bin 0: found A, H), G at 0.3 (bin
+  // 2), F at 0.4 (bin 3); D (0.8) is not to be found.
+  const std::array<int, 10> want_to_find{5, 0, 1, 1, 0, 0, 0, 0, 0, 0};
+  const std::array<int, 10> want_found{2, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+  EXPECT_EQ(b.to_find_by_occlusion, want_to_find);
+  EXPECT_EQ(b.found_by_occlusion, want_found);
+  EXPECT_EQ(ErrorBreakdown::occlusion_bin(0.0), 0);
+  EXPECT_EQ(ErrorBreakdown::occlusion_bin(-0.05), 0);
+  EXPECT_EQ(ErrorBreakdown::occlusion_bin(0.1), 0);
+  EXPECT_EQ(ErrorBreakdown::occlusion_bin(0.10001), 1);
+  EXPECT_EQ(ErrorBreakdown::occlusion_bin(0.5), 4);
+  EXPECT_EQ(ErrorBreakdown::occlusion_bin(1.0), 9);
+  EXPECT_EQ(ErrorBreakdown::occlusion_bin(3.0), 9);
 
   // Above every score nothing is positive: every truth to find is missed.
   const ErrorBreakdown none = error_breakdown({in}, pu, {}, kInf);
@@ -153,6 +178,13 @@ TEST(ErrorBreakdown, EachCauseIsRecognised) {
   EXPECT_EQ(j["false_positives"]["orientation"], 1);
   EXPECT_EQ(j["missed"]["only_neighbours"], 1);
   EXPECT_EQ(j["orientation_fp_angles_deg"]["90-135"], 2);
+  ASSERT_EQ(j["recall_by_occlusion"].size(), 3u);  // bins with truths only
+  EXPECT_EQ(j["recall_by_occlusion"][0]["to_find"], 5);
+  EXPECT_EQ(j["recall_by_occlusion"][0]["found"], 2);
+  EXPECT_NEAR(j["recall_by_occlusion"][0]["recall"].get<double>(), 0.4, 1e-12);
+  EXPECT_NEAR(j["recall_by_occlusion"][2]["occlusion"][0].get<double>(), 0.3, 1e-12);
+  EXPECT_NE(format_breakdown(b, "t").find("found by occlusion: 0.0-0.1: 2/5 (40 %)"),
+            std::string::npos);
   EXPECT_TRUE(j["score_threshold"].is_null());
   EXPECT_NE(format_breakdown(b, "t").find("background 1"), std::string::npos);
 }

@@ -149,6 +149,7 @@ ErrorBreakdown error_breakdown(const std::vector<SceneInput>& scenes, const Pose
       const double o = in.gt[t].occlusion_rate;
       to_find[t] = opt.min_occlusion <= o && o <= opt.max_occlusion;
       b.num_to_find += to_find[t];
+      if (to_find[t]) ++b.to_find_by_occlusion[static_cast<size_t>(ErrorBreakdown::occlusion_bin(o))];
     }
     // The positives: score ≥ s, best first (ties in file order), at most N.
     std::vector<int> pos;
@@ -202,6 +203,8 @@ ErrorBreakdown error_breakdown(const std::vector<SceneInput>& scenes, const Pose
         if (to_find[t]) {
           ++b.tp;
           found[t] = 1;
+          ++b.found_by_occlusion[static_cast<size_t>(
+              ErrorBreakdown::occlusion_bin(in.gt[t].occlusion_rate))];
           tp_centre.push_back(centre_dist(k, t) / thr);
           tp_angle.push_back(symmetric_angle_deg(pu, in.results[pos[k]].T_world_obj.R,
                                                  in.gt[t].T_world_obj.R));
@@ -254,6 +257,12 @@ ErrorBreakdown error_breakdown(const std::vector<SceneInput>& scenes, const Pose
   return b;
 }
 
+int ErrorBreakdown::occlusion_bin(double occlusion_rate) {
+  if (!(occlusion_rate > 0)) return 0;  // 0, below, NaN
+  const double k = std::ceil(occlusion_rate / kOcclusionBin - 1e-9) - 1;
+  return static_cast<int>(std::clamp(k, 0.0, static_cast<double>(kOcclusionBins - 1)));
+}
+
 nlohmann::json to_json(const ErrorBreakdown& b) {
   using nlohmann::json;
   auto num = [](double x) { return std::isfinite(x) ? json(x) : json(nullptr); };
@@ -261,6 +270,16 @@ nlohmann::json to_json(const ErrorBreakdown& b) {
   const auto& e = ErrorBreakdown::kAngleEdges;
   for (size_t k = 0; k < b.fp_orientation_angles.size(); ++k)
     angles[fmt::format("{:g}-{:g}", e[k], std::round(e[k + 1]))] = b.fp_orientation_angles[k];
+  json recall = json::array();
+  for (int k = 0; k < ErrorBreakdown::kOcclusionBins; ++k) {
+    const int n = b.to_find_by_occlusion[static_cast<size_t>(k)];
+    if (n == 0) continue;
+    const int f = b.found_by_occlusion[static_cast<size_t>(k)];
+    recall.push_back({{"occlusion", {k * ErrorBreakdown::kOcclusionBin, (k + 1) * ErrorBreakdown::kOcclusionBin}},
+                      {"to_find", n},
+                      {"found", f},
+                      {"recall", static_cast<double>(f) / n}});
+  }
   json conf = json::array();
   for (const Confusion& c : b.confusions) {
     json R = json::array();
@@ -294,6 +313,7 @@ nlohmann::json to_json(const ErrorBreakdown& b) {
             {"no_instance_occlusion_le_0.25", b.fn_missed_visible},
             {"no_instance_occlusion_gt_0.25", b.fn_missed_occluded}}},
           {"orientation_fp_angles_deg", angles},
+          {"recall_by_occlusion", recall},
           {"tp_centre_error_median", num(b.tp_centre_error_median)},
           {"tp_angle_deg_median", num(b.tp_angle_deg_median)},
           {"confusion_pool", b.confusion_pool},
@@ -328,6 +348,16 @@ std::string format_breakdown(const ErrorBreakdown& b, const std::string& title) 
       b.fn_orientation, pct(b.fn_orientation, b.fn), b.fn_position, pct(b.fn_position, b.fn),
       b.fn_neighbour, pct(b.fn_neighbour, b.fn), b.fn_missed_visible, b.fn_missed_occluded,
       pct(b.fn_missed_visible + b.fn_missed_occluded, b.fn));
+  std::string rec;
+  for (int k = 0; k < ErrorBreakdown::kOcclusionBins; ++k) {
+    const int n = b.to_find_by_occlusion[static_cast<size_t>(k)];
+    if (n == 0) continue;
+    const int f = b.found_by_occlusion[static_cast<size_t>(k)];
+    rec += fmt::format("{}{:.1f}-{:.1f}: {}/{} ({:.0f} %)", rec.empty() ? "" : ", ",
+                       k * ErrorBreakdown::kOcclusionBin, (k + 1) * ErrorBreakdown::kOcclusionBin, f,
+                       n, pct(f, n));
+  }
+  if (!rec.empty()) s += fmt::format("  found by occlusion: {}\n", rec);
   s += fmt::format("  true positives: median centre error {:.2f} x threshold, median angle {:.1f}°\n",
                    b.tp_centre_error_median, b.tp_angle_deg_median);
   if (!b.confusions.empty()) {

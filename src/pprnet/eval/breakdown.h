@@ -89,6 +89,15 @@ struct ErrorBreakdown {
   /// [0,10), [10,20), [20,45), [45,90), [90,135), [135,180] degrees.
   std::array<int, 6> fp_orientation_angles{};
   static constexpr std::array<double, 7> kAngleEdges{0, 10, 20, 45, 90, 135, 180.0001};
+  /// Recall by occlusion: the truths to be found and those found (TP) per
+  /// occlusion bin of width kOcclusionBin — bin k holds occlusion rates in
+  /// (0.1 k, 0.1 (k + 1)], bin 0 also 0 (and below). Where a model loses
+  /// its parts: on the L-bracket, the partly hidden ones.
+  static constexpr int kOcclusionBins = 10;
+  static constexpr double kOcclusionBin = 0.1;
+  std::array<int, kOcclusionBins> to_find_by_occlusion{}, found_by_occlusion{};
+  /// The bin of an occlusion rate (clamped into [0, kOcclusionBins)).
+  static int occlusion_bin(double occlusion_rate);
   /// Medians over the true positives (NaN when there is none): the centre
   /// error, as a fraction of the distance threshold, and the angle error.
   double tp_centre_error_median = std::numeric_limits<double>::quiet_NaN();
@@ -112,7 +121,9 @@ ErrorBreakdown error_breakdown(const std::vector<SceneInput>& scenes, const Pose
 /// "false_positives": {"duplicate", "orientation", "orientation_hidden",
 /// "position", "background"}, "missed": {"orientation", "position",
 /// "only_neighbours", "no_instance_occlusion_le_0.25", "no_instance_occlusion_gt_0.25"},
-/// "orientation_fp_angles_deg": {"0-10": n, ...}, "tp_centre_error_median"
+/// "orientation_fp_angles_deg": {"0-10": n, ...}, "recall_by_occlusion":
+/// [{"occlusion": [lo, hi], "to_find", "found", "recall"}] (bins with
+/// truths to find only), "tp_centre_error_median"
 /// (× threshold), "tp_angle_deg_median", "confusion_pool", "confusions":
 /// [{"n", "angle_deg", "axis", "R", "t" (metres, object frame)}]}.
 nlohmann::json to_json(const ErrorBreakdown& b);
