@@ -418,6 +418,34 @@ std::string breakdown_section(const json& ev) {
                           m["no_instance_occlusion_gt_0.25"].get<int>(),
                       num(b["tp_centre_error_median"]), num(b["tp_angle_deg_median"]));
   }
+  // Recall by occlusion: the bins with parts to find in any row, one column each.
+  using Bin = std::pair<double, double>;
+  auto bin_of = [](const json& e) {
+    return Bin{e["occlusion"][0].get<double>(), e["occlusion"][1].get<double>()};
+  };
+  std::vector<Bin> bins;
+  for (const auto& [name, b] : rows)
+    for (const auto& e : b.value("recall_by_occlusion", json::array()))
+      if (std::find(bins.begin(), bins.end(), bin_of(e)) == bins.end()) bins.push_back(bin_of(e));
+  std::sort(bins.begin(), bins.end());
+  if (bins.empty()) return md;
+  md += "\nFound by occlusion (test, at the best F1: found / to find):\n\n| |";
+  for (const auto& [lo, hi] : bins) md += fmt::format(" {:.1f}–{:.1f} |", lo, hi);
+  md += "\n|---|";
+  for (size_t k = 0; k < bins.size(); ++k) md += "---:|";
+  md += "\n";
+  for (const auto& [name, b] : rows) {
+    md += fmt::format("| {} |", name);
+    for (const Bin& bin : bins) {
+      std::string cell = " – |";
+      for (const auto& e : b.value("recall_by_occlusion", json::array()))
+        if (bin_of(e) == bin)
+          cell = fmt::format(" {}/{} ({:.0f} %) |", e["found"].get<int>(), e["to_find"].get<int>(),
+                             100 * e["recall"].get<double>());
+      md += cell;
+    }
+    md += "\n";
+  }
   return md;
 }
 

@@ -74,6 +74,7 @@ grep -q "the model's settings" "$T/err4" || fail "predict did not use inference.
 grep -Eq '"score": "(agreement|visibility)"' "$T/model/inference.json" || fail "no score in inference.json: $(cat "$T/model/inference.json")"
 grep -q -- "--score" "$T/err4" || fail "predict did not take the score from inference.json: $(cat "$T/err4")"
 grep -q "Where the AP is lost" "$T/model/README.md" || fail "the card has no breakdown"
+grep -q "Found by occlusion" "$T/model/README.md" || fail "the card has no recall by occlusion"
 # A bad score in inference.json: one error naming the file, no results written.
 cp -r "$T/model" "$T/badmodel"
 sed -i 's/"score": "[a-z]*"/"score": "best"/' "$T/badmodel/inference.json"
