@@ -34,8 +34,7 @@ struct PredictCli {
   pprnet::cli::CropCli crop;
   pprnet::infer::PredictOptions opt;
   bool icp = false, no_pick = false, ideal_depth = false, overlays = false, point_labels = false,
-       point_votes = false, quiet = false,
-       force = false;
+       point_votes = false, quiet = false, force = false;
   int64_t scenes = -1;
   int threads = 0;
 };

@@ -149,7 +149,8 @@ ErrorBreakdown error_breakdown(const std::vector<SceneInput>& scenes, const Pose
       const double o = in.gt[t].occlusion_rate;
       to_find[t] = opt.min_occlusion <= o && o <= opt.max_occlusion;
       b.num_to_find += to_find[t];
-      if (to_find[t]) ++b.to_find_by_occlusion[static_cast<size_t>(ErrorBreakdown::occlusion_bin(o))];
+      if (to_find[t])
+        ++b.to_find_by_occlusion[static_cast<size_t>(ErrorBreakdown::occlusion_bin(o))];
     }
     // The positives: score ≥ s, best first (ties in file order), at most N.
     std::vector<int> pos;
@@ -275,10 +276,12 @@ nlohmann::json to_json(const ErrorBreakdown& b) {
     const int n = b.to_find_by_occlusion[static_cast<size_t>(k)];
     if (n == 0) continue;
     const int f = b.found_by_occlusion[static_cast<size_t>(k)];
-    recall.push_back({{"occlusion", {k * ErrorBreakdown::kOcclusionBin, (k + 1) * ErrorBreakdown::kOcclusionBin}},
-                      {"to_find", n},
-                      {"found", f},
-                      {"recall", static_cast<double>(f) / n}});
+    recall.push_back(
+        {{"occlusion",
+          {k * ErrorBreakdown::kOcclusionBin, (k + 1) * ErrorBreakdown::kOcclusionBin}},
+         {"to_find", n},
+         {"found", f},
+         {"recall", static_cast<double>(f) / n}});
   }
   json conf = json::array();
   for (const Confusion& c : b.confusions) {
@@ -354,8 +357,8 @@ std::string format_breakdown(const ErrorBreakdown& b, const std::string& title) 
     if (n == 0) continue;
     const int f = b.found_by_occlusion[static_cast<size_t>(k)];
     rec += fmt::format("{}{:.1f}-{:.1f}: {}/{} ({:.0f} %)", rec.empty() ? "" : ", ",
-                       k * ErrorBreakdown::kOcclusionBin, (k + 1) * ErrorBreakdown::kOcclusionBin, f,
-                       n, pct(f, n));
+                       k * ErrorBreakdown::kOcclusionBin, (k + 1) * ErrorBreakdown::kOcclusionBin,
+                       f, n, pct(f, n));
   }
   if (!rec.empty()) s += fmt::format("  found by occlusion: {}\n", rec);
   s += fmt::format("  true positives: median centre error {:.2f} x threshold, median angle {:.1f}°\n",

@@ -379,8 +379,9 @@ void write_points_ply(const std::string& path, const std::vector<Vec3f>& points,
     put(&x);
     put(&y);
     put(&z);
-    for (const auto& pr : properties) put(pr.ints.empty() ? static_cast<const void*>(&pr.floats[i])
-                                                          : static_cast<const void*>(&pr.ints[i]));
+    for (const auto& pr : properties)
+      put(pr.ints.empty() ? static_cast<const void*>(&pr.floats[i])
+                          : static_cast<const void*>(&pr.ints[i]));
   }
   io::write_file_atomic(path, out);
 }

@@ -117,17 +117,16 @@ LossTerms compute_loss(const NetOutput& pred, const LossTargets& target,
       valid = per_point;
     }
   }
-  PPRNET_CHECK(std::isfinite(o.visibility_power) && o.visibility_power >= -1 &&
-                   o.visibility_power <= 2,
-               "loss: the visibility power must be in [-1, 2], got {}", o.visibility_power);
+  PPRNET_CHECK(
+      std::isfinite(o.visibility_power) && o.visibility_power >= -1 && o.visibility_power <= 2,
+      "loss: the visibility power must be in [-1, 2], got {}", o.visibility_power);
   // γ < 0 weighs hidden parts' points up: the label is floored first (the
   // background's 0 would be infinite; a part of a few points must not
   // outweigh the scene).
   const torch::Tensor w =
       (o.visibility_power == 1.0 ? vis
-       : o.visibility_power >= 0
-           ? vis.clamp_min(0).pow(o.visibility_power)
-           : vis.clamp_min(kNegativePowerFloor).pow(o.visibility_power)) *
+       : o.visibility_power >= 0 ? vis.clamp_min(0).pow(o.visibility_power)
+                                 : vis.clamp_min(kNegativePowerFloor).pow(o.visibility_power)) *
       valid;
   const torch::Tensor wsum = w.sum().clamp_min(1e-12);
   // The pose terms' weights: w, or w × (s̄ / s_k)^β (size normalisation,
