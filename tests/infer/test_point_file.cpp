@@ -151,12 +151,14 @@ TEST(PointFile, LabelledPointsRoundTripAndKeepTheirLabels) {
 
 TEST(PointFile, PointsWithPropertiesKeepEachInItsOrderAndRefuseBadOnes) {
   const auto pts = random_points(33, 5);
-  PlyProperty det{"detection", {}, {}}, vis{"visibility", {}, {}}, cx{"cx", {}, {}};
+  std::vector<int32_t> det_v;
+  std::vector<float> vis_v, cx_v;
   for (size_t i = 0; i < pts.size(); ++i) {
-    det.ints.push_back(static_cast<int32_t>(i) - 3);
-    vis.floats.push_back(0.25f * static_cast<float>(i));
-    cx.floats.push_back(-static_cast<float>(i));
+    det_v.push_back(static_cast<int32_t>(i) - 3);
+    vis_v.push_back(0.25f * static_cast<float>(i));
+    cx_v.push_back(-static_cast<float>(i));
   }
+  const PlyProperty det{"detection", det_v}, vis{"visibility", vis_v}, cx{"cx", cx_v};
   const auto path = (std::filesystem::temp_directory_path() /
                      ("pprnet_props_" + std::to_string(::getpid()) + ".ply"))
                         .string();
@@ -177,23 +179,32 @@ TEST(PointFile, PointsWithPropertiesKeepEachInItsOrderAndRefuseBadOnes) {
     std::memcpy(&l, bytes.data() + head + 24 * i + 12, 4);
     std::memcpy(&v, bytes.data() + head + 24 * i + 16, 4);
     std::memcpy(&c, bytes.data() + head + 24 * i + 20, 4);
-    EXPECT_EQ(l, det.ints[i]) << i;
-    EXPECT_EQ(v, vis.floats[i]) << i;
-    EXPECT_EQ(c, cx.floats[i]) << i;
+    EXPECT_EQ(l, det_v[i]) << i;
+    EXPECT_EQ(v, vis_v[i]) << i;
+    EXPECT_EQ(c, cx_v[i]) << i;
   }
   std::filesystem::remove(path);
-  PlyProperty both = det;
-  both.floats = vis.floats;
-  PlyProperty none{"none", {}, {}};
-  PlyProperty short_one = vis;
-  short_one.floats.pop_back();
-  PlyProperty spaced = vis;
-  spaced.name = "two words";
+  std::vector<float> shorter = vis_v;
+  shorter.pop_back();
   for (const auto& bad : std::vector<std::vector<PlyProperty>>{
-           {both}, {none}, {short_one}, {spaced}, {vis, vis}, {PlyProperty{"x", {}, vis.floats}}}) {
+           {PlyProperty{"short", shorter}},
+           {PlyProperty{"none", std::vector<int32_t>{}}},
+           {PlyProperty{"two words", vis_v}},
+           {vis, vis},
+           {PlyProperty{"x", vis_v}}}) {
     EXPECT_THROW(write_points_ply(path, pts, bad), Error);
     EXPECT_FALSE(std::filesystem::exists(path));
   }
+  // No points (an empty crop): a valid file of zero vertices, each column declared by its type.
+  write_points_ply(path, {}, {PlyProperty{"detection", std::vector<int32_t>{}},
+                              PlyProperty{"visibility", std::vector<float>{}}});
+  EXPECT_TRUE(read_ply_points(path).empty());
+  std::ifstream in0(path, std::ios::binary);
+  const std::string empty((std::istreambuf_iterator<char>(in0)), std::istreambuf_iterator<char>());
+  EXPECT_NE(empty.find("element vertex 0\n"), std::string::npos);
+  EXPECT_NE(empty.find("property int detection\nproperty float visibility\nend_header\n"),
+            std::string::npos);
+  std::filesystem::remove(path);
 }
 
 }  // namespace

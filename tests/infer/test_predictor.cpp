@@ -663,9 +663,13 @@ TEST_F(InferTest, DatasetPredictionWithAnEmptyCropGivesNoDetections) {
   o.progress = false;
   o.crop.kind = cloud::CropKind::BinBox;
   o.crop.box_world = Eigen::AlignedBox3d(Vec3(10, 10, 10), Vec3(11, 11, 11));
+  o.point_labels = o.point_votes = true;  // no point: files of zero vertices, no error
   const auto rep = predict_dataset(p, o);
   EXPECT_EQ(rep.empty_clouds, rep.scenes);
   EXPECT_EQ(rep.detections, 0);
+  const data::SileaneDataset ds(data_);
+  for (const auto& n : ds.scene_names())
+    EXPECT_TRUE(read_ply_points((fs::path(o.out_dir) / (n + ".points.ply")).string()).empty()) << n;
   // The default crop is the dataset's empty-bin capture; without one: an error.
   DatasetPredictOptions e = o;
   e.crop = data::CropSpec{};

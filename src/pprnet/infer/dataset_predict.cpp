@@ -74,7 +74,7 @@ namespace {
 // The columns of NAME.points.ply (DatasetPredictOptions::point_labels / point_votes).
 std::vector<PlyProperty> point_properties(const PredictResult& r, bool votes) {
   std::vector<PlyProperty> props;
-  props.push_back({"detection", r.point_detection, {}});
+  props.push_back({"detection", r.point_detection});
   if (!votes) return props;
   const PointVotes& v = r.votes;
   const size_t n = r.points.size();
@@ -82,15 +82,14 @@ std::vector<PlyProperty> point_properties(const PredictResult& r, bool votes) {
                "point votes: {} points but {} centres, {} rotations, {} visibilities", n,
                v.centres.size() / 3, v.rotations.size() / 9, v.visibility.size());
   auto column = [&](std::string name, const std::vector<float>& src, size_t stride, size_t k) {
-    PlyProperty p{std::move(name), {}, {}};
-    p.floats.resize(n);
-    for (size_t i = 0; i < n; ++i) p.floats[i] = src[stride * i + k];
-    props.push_back(std::move(p));
+    std::vector<float> values(n);
+    for (size_t i = 0; i < n; ++i) values[i] = src[stride * i + k];
+    props.push_back({std::move(name), std::move(values)});
   };
   for (size_t k = 0; k < 3; ++k) column(std::string("c") + "xyz"[k], v.centres, 3, k);
   for (size_t k = 0; k < 9; ++k) column(fmt::format("r{}{}", k / 3, k % 3), v.rotations, 9, k);
   column("visibility", v.visibility, 1, 0);
-  if (!v.classes.empty()) props.push_back({"class", v.classes, {}});
+  if (!v.classes.empty()) props.push_back({"class", v.classes});
   if (!v.confidence.empty()) column("confidence", v.confidence, 1, 0);
   return props;
 }

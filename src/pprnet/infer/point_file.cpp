@@ -11,6 +11,7 @@
 #include <cstring>
 #include <fstream>
 #include <sstream>
+#include <variant>
 
 namespace pprnet::infer {
 namespace {
@@ -357,13 +358,11 @@ void write_points_ply(const std::string& path, const std::vector<Vec3f>& points,
     PPRNET_CHECK(std::find(names.begin(), names.end(), pr.name) == names.end(),
                  "{}: property \"{}\" given twice", path, pr.name);
     names.push_back(pr.name);
-    PPRNET_CHECK(pr.ints.empty() != pr.floats.empty(),
-                 "{}: property \"{}\" needs either int or float values (not {})", path, pr.name,
-                 pr.ints.empty() ? "neither" : "both");
-    const size_t count = pr.ints.empty() ? pr.floats.size() : pr.ints.size();
+    const bool ints = std::holds_alternative<std::vector<int32_t>>(pr.values);
+    const size_t count = std::visit([](const auto& v) { return v.size(); }, pr.values);
     PPRNET_CHECK(count == points.size(), "{}: {} points but {} values of \"{}\"", path,
                  points.size(), count, pr.name);
-    header += fmt::format("property {} {}\n", pr.ints.empty() ? "float" : "int", pr.name);
+    header += fmt::format("property {} {}\n", ints ? "int" : "float", pr.name);
   }
   header += "end_header\n";
   const size_t stride = 4 * (3 + properties.size());
@@ -380,8 +379,7 @@ void write_points_ply(const std::string& path, const std::vector<Vec3f>& points,
     put(&y);
     put(&z);
     for (const auto& pr : properties)
-      put(pr.ints.empty() ? static_cast<const void*>(&pr.floats[i])
-                          : static_cast<const void*>(&pr.ints[i]));
+      std::visit([&](const auto& v) { put(&v[i]); }, pr.values);
   }
   io::write_file_atomic(path, out);
 }
@@ -390,7 +388,7 @@ void write_labelled_points_ply(const std::string& path, const std::vector<Vec3f>
                                const std::vector<int32_t>& labels, const std::string& label_name) {
   PPRNET_CHECK(points.size() == labels.size(), "{}: {} points but {} labels", path, points.size(),
                labels.size());
-  write_points_ply(path, points, {PlyProperty{label_name, labels, {}}});
+  write_points_ply(path, points, {PlyProperty{label_name, labels}});
 }
 
 }  // namespace pprnet::infer

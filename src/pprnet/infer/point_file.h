@@ -25,6 +25,7 @@
 
 #include <cstdint>
 #include <string>
+#include <variant>
 #include <vector>
 
 namespace pprnet::infer {
@@ -37,19 +38,18 @@ std::vector<Vec3f> read_pcd_points(const std::string& path);
 std::vector<Vec3f> parse_ply_points(const std::string& bytes, const std::string& where);
 std::vector<Vec3f> parse_pcd_points(const std::string& bytes, const std::string& where);
 
-/// One per-point property for write_points_ply: `ints` (PLY int) or
-/// `floats` (PLY float), as many values as points.
+/// One per-point property for write_points_ply: int32 values (PLY int) or
+/// float values (PLY float), as many as points.
 struct PlyProperty {
   std::string name;
-  std::vector<int32_t> ints;
-  std::vector<float> floats;
+  std::variant<std::vector<int32_t>, std::vector<float>> values;
 };
 
 /// Writes `points` (float x y z) and then `properties` in their order, one
-/// value of each per point, binary little-endian, atomically. Throws
-/// pprnet::Error (naming the file and the property) for a count that is not
-/// the points', a property with both or neither kind of values, or a name
-/// that is not one word or repeats.
+/// value of each per point, binary little-endian, atomically (no points: a
+/// header of zero vertices). Throws pprnet::Error (naming the file and the
+/// property) for a count that is not the points' or a name that is not one
+/// word or repeats.
 void write_points_ply(const std::string& path, const std::vector<Vec3f>& points,
                       const std::vector<PlyProperty>& properties);
 
