@@ -186,18 +186,19 @@ TEST(PointFile, PointsWithPropertiesKeepEachInItsOrderAndRefuseBadOnes) {
   std::filesystem::remove(path);
   std::vector<float> shorter = vis_v;
   shorter.pop_back();
-  for (const auto& bad : std::vector<std::vector<PlyProperty>>{
-           {PlyProperty{"short", shorter}},
-           {PlyProperty{"none", std::vector<int32_t>{}}},
-           {PlyProperty{"two words", vis_v}},
-           {vis, vis},
-           {PlyProperty{"x", vis_v}}}) {
+  for (const auto& bad :
+       std::vector<std::vector<PlyProperty>>{{PlyProperty{"short", shorter}},
+                                             {PlyProperty{"none", std::vector<int32_t>{}}},
+                                             {PlyProperty{"two words", vis_v}},
+                                             {vis, vis},
+                                             {PlyProperty{"x", vis_v}}}) {
     EXPECT_THROW(write_points_ply(path, pts, bad), Error);
     EXPECT_FALSE(std::filesystem::exists(path));
   }
   // No points (an empty crop): a valid file of zero vertices, each column declared by its type.
-  write_points_ply(path, {}, {PlyProperty{"detection", std::vector<int32_t>{}},
-                              PlyProperty{"visibility", std::vector<float>{}}});
+  write_points_ply(path, {},
+                   {PlyProperty{"detection", std::vector<int32_t>{}},
+                    PlyProperty{"visibility", std::vector<float>{}}});
   EXPECT_TRUE(read_ply_points(path).empty());
   std::ifstream in0(path, std::ios::binary);
   const std::string empty((std::istreambuf_iterator<char>(in0)), std::istreambuf_iterator<char>());

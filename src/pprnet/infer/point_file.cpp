@@ -378,8 +378,7 @@ void write_points_ply(const std::string& path, const std::vector<Vec3f>& points,
     put(&x);
     put(&y);
     put(&z);
-    for (const auto& pr : properties)
-      std::visit([&](const auto& v) { put(&v[i]); }, pr.values);
+    for (const auto& pr : properties) std::visit([&](const auto& v) { put(&v[i]); }, pr.values);
   }
   io::write_file_atomic(path, out);
 }
