@@ -45,7 +45,9 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <memory>
+#include <set>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -418,31 +420,31 @@ std::string breakdown_section(const json& ev) {
                           m["no_instance_occlusion_gt_0.25"].get<int>(),
                       num(b["tp_centre_error_median"]), num(b["tp_angle_deg_median"]));
   }
-  // Recall by occlusion: the bins with parts to find in any row, one column each.
+  // Recall by occlusion: one column per bin that holds parts to find in any
+  // row; a row's cell per bin, "–" where it has none.
   using Bin = std::pair<double, double>;
-  auto bin_of = [](const json& e) {
-    return Bin{e["occlusion"][0].get<double>(), e["occlusion"][1].get<double>()};
-  };
-  std::vector<Bin> bins;
-  for (const auto& [name, b] : rows)
-    for (const auto& e : b.value("recall_by_occlusion", json::array()))
-      if (std::find(bins.begin(), bins.end(), bin_of(e)) == bins.end()) bins.push_back(bin_of(e));
-  std::sort(bins.begin(), bins.end());
+  std::vector<std::map<Bin, std::string>> cells;
+  std::set<Bin> bins;
+  for (const auto& [name, b] : rows) {
+    auto& row = cells.emplace_back();
+    for (const auto& e : b.value("recall_by_occlusion", json::array())) {
+      const Bin bin{e["occlusion"][0].get<double>(), e["occlusion"][1].get<double>()};
+      bins.insert(bin);
+      row[bin] = fmt::format("{}/{} ({:.0f} %)", e["found"].get<int>(), e["to_find"].get<int>(),
+                             100 * e["recall"].get<double>());
+    }
+  }
   if (bins.empty()) return md;
   md += "\nFound by occlusion (test, at the best F1: found / to find):\n\n| |";
   for (const auto& [lo, hi] : bins) md += fmt::format(" {:.1f}–{:.1f} |", lo, hi);
   md += "\n|---|";
   for (size_t k = 0; k < bins.size(); ++k) md += "---:|";
   md += "\n";
-  for (const auto& [name, b] : rows) {
-    md += fmt::format("| {} |", name);
+  for (size_t r = 0; r < rows.size(); ++r) {
+    md += fmt::format("| {} |", rows[r].first);
     for (const Bin& bin : bins) {
-      std::string cell = " – |";
-      for (const auto& e : b.value("recall_by_occlusion", json::array()))
-        if (bin_of(e) == bin)
-          cell = fmt::format(" {}/{} ({:.0f} %) |", e["found"].get<int>(), e["to_find"].get<int>(),
-                             100 * e["recall"].get<double>());
-      md += cell;
+      const auto it = cells[r].find(bin);
+      md += fmt::format(" {} |", it != cells[r].end() ? it->second : "–");
     }
     md += "\n";
   }

@@ -129,7 +129,7 @@ TEST(PointFile, LabelledPointsRoundTripAndKeepTheirLabels) {
   const auto path = (std::filesystem::temp_directory_path() /
                      ("pprnet_labelled_" + std::to_string(::getpid()) + ".ply"))
                         .string();
-  write_labelled_points_ply(path, pts, labels, "detection");
+  write_points_ply(path, pts, {PlyProperty{"detection", labels}});
   const auto back = read_ply_points(path);
   ASSERT_EQ(back.size(), pts.size());
   for (size_t i = 0; i < pts.size(); ++i) EXPECT_EQ(back[i], pts[i]) << i;
@@ -145,7 +145,7 @@ TEST(PointFile, LabelledPointsRoundTripAndKeepTheirLabels) {
   }
   std::filesystem::remove(path);
   labels.pop_back();
-  EXPECT_THROW(write_labelled_points_ply(path, pts, labels), Error);
+  EXPECT_THROW(write_points_ply(path, pts, {PlyProperty{"label", labels}}), Error);
   EXPECT_FALSE(std::filesystem::exists(path));
 }
 

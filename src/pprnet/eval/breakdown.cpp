@@ -264,6 +264,26 @@ int ErrorBreakdown::occlusion_bin(double occlusion_rate) {
   return static_cast<int>(std::clamp(k, 0.0, static_cast<double>(kOcclusionBins - 1)));
 }
 
+namespace {
+
+// The occlusion bins that hold parts to find, in order (to_json and
+// format_breakdown list these).
+struct RecallBin {
+  double lo, hi;
+  int to_find, found;
+};
+std::vector<RecallBin> recall_bins(const ErrorBreakdown& b) {
+  std::vector<RecallBin> out;
+  for (size_t k = 0; k < b.to_find_by_occlusion.size(); ++k)
+    if (b.to_find_by_occlusion[k] > 0)
+      out.push_back({static_cast<double>(k) * ErrorBreakdown::kOcclusionBin,
+                     static_cast<double>(k + 1) * ErrorBreakdown::kOcclusionBin,
+                     b.to_find_by_occlusion[k], b.found_by_occlusion[k]});
+  return out;
+}
+
+}  // namespace
+
 nlohmann::json to_json(const ErrorBreakdown& b) {
   using nlohmann::json;
   auto num = [](double x) { return std::isfinite(x) ? json(x) : json(nullptr); };
@@ -272,17 +292,11 @@ nlohmann::json to_json(const ErrorBreakdown& b) {
   for (size_t k = 0; k < b.fp_orientation_angles.size(); ++k)
     angles[fmt::format("{:g}-{:g}", e[k], std::round(e[k + 1]))] = b.fp_orientation_angles[k];
   json recall = json::array();
-  for (int k = 0; k < ErrorBreakdown::kOcclusionBins; ++k) {
-    const int n = b.to_find_by_occlusion[static_cast<size_t>(k)];
-    if (n == 0) continue;
-    const int f = b.found_by_occlusion[static_cast<size_t>(k)];
-    recall.push_back(
-        {{"occlusion",
-          {k * ErrorBreakdown::kOcclusionBin, (k + 1) * ErrorBreakdown::kOcclusionBin}},
-         {"to_find", n},
-         {"found", f},
-         {"recall", static_cast<double>(f) / n}});
-  }
+  for (const RecallBin& r : recall_bins(b))
+    recall.push_back({{"occlusion", {r.lo, r.hi}},
+                      {"to_find", r.to_find},
+                      {"found", r.found},
+                      {"recall", static_cast<double>(r.found) / r.to_find}});
   json conf = json::array();
   for (const Confusion& c : b.confusions) {
     json R = json::array();
@@ -352,14 +366,9 @@ std::string format_breakdown(const ErrorBreakdown& b, const std::string& title) 
       b.fn_neighbour, pct(b.fn_neighbour, b.fn), b.fn_missed_visible, b.fn_missed_occluded,
       pct(b.fn_missed_visible + b.fn_missed_occluded, b.fn));
   std::string rec;
-  for (int k = 0; k < ErrorBreakdown::kOcclusionBins; ++k) {
-    const int n = b.to_find_by_occlusion[static_cast<size_t>(k)];
-    if (n == 0) continue;
-    const int f = b.found_by_occlusion[static_cast<size_t>(k)];
-    rec += fmt::format("{}{:.1f}-{:.1f}: {}/{} ({:.0f} %)", rec.empty() ? "" : ", ",
-                       k * ErrorBreakdown::kOcclusionBin, (k + 1) * ErrorBreakdown::kOcclusionBin,
-                       f, n, pct(f, n));
-  }
+  for (const RecallBin& r : recall_bins(b))
+    rec += fmt::format("{}{:.1f}-{:.1f}: {}/{} ({:.0f} %)", rec.empty() ? "" : ", ", r.lo, r.hi,
+                       r.found, r.to_find, pct(r.found, r.to_find));
   if (!rec.empty()) s += fmt::format("  found by occlusion: {}\n", rec);
   s += fmt::format("  true positives: median centre error {:.2f} x threshold, median angle {:.1f}°\n",
                    b.tp_centre_error_median, b.tp_angle_deg_median);

@@ -383,11 +383,4 @@ void write_points_ply(const std::string& path, const std::vector<Vec3f>& points,
   io::write_file_atomic(path, out);
 }
 
-void write_labelled_points_ply(const std::string& path, const std::vector<Vec3f>& points,
-                               const std::vector<int32_t>& labels, const std::string& label_name) {
-  PPRNET_CHECK(points.size() == labels.size(), "{}: {} points but {} labels", path, points.size(),
-               labels.size());
-  write_points_ply(path, points, {PlyProperty{label_name, labels}});
-}
-
 }  // namespace pprnet::infer

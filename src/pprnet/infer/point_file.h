@@ -53,10 +53,4 @@ struct PlyProperty {
 void write_points_ply(const std::string& path, const std::vector<Vec3f>& points,
                       const std::vector<PlyProperty>& properties);
 
-/// Writes `points` with one int32 property `label_name` each (as many
-/// labels as points, else pprnet::Error), atomically.
-void write_labelled_points_ply(const std::string& path, const std::vector<Vec3f>& points,
-                               const std::vector<int32_t>& labels,
-                               const std::string& label_name = "label");
-
 }  // namespace pprnet::infer
