@@ -29,6 +29,11 @@ void setup(CLI::App& root) {
                   "Rotation output of a new network: euler (the paper's, default), 6d or quat "
                   "(docs/model.md, the ablation)")
       ->check(CLI::IsMember(pprnet::model::rotation_output_names()));
+  cmd->add_option("--point-features", o->point_features,
+                  "Per-point input features: normals (each point's surface normal, estimated on "
+                  "the whole cropped cloud; docs/model.md). With --init-from a network without "
+                  "them grows its input layers by zero columns")
+      ->check(CLI::IsMember(pprnet::model::point_feature_names()));
   cmd->add_option("--num-points", o->num_points,
                   "Points per cloud (default: the preset's, or the --init-from/--resume "
                   "checkpoint's); saved in the checkpoint")

@@ -1,9 +1,11 @@
+#include "pprnet/cloud/normals.h"
 #include "pprnet/cloud/point_cloud.h"
 #include "pprnet/cloud/sample.h"
 #include "pprnet/core/error.h"
 
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -208,6 +210,40 @@ TEST(MakeSample, EmptySceneAndDuplicateIdsAreErrors) {
   EXPECT_THROW(make_sample_from_scene(s.depth, s.seg, s.gt, s.cam, o), Error);
 }
 
+TEST(MakeSample, NormalsAreTheWholeCloudsAtEachDrawnPoint) {
+  // Each sample point's normal is the one estimated on the whole cloud (all
+  // its points, before the resampling), not on the drawn ones. The first
+  // patch is bent (a parabola in x), so that neighbourhoods matter.
+  Scene s = make_scene();
+  for (int y = 5; y < 15; ++y)
+    for (int x = 5; x < 15; ++x)
+      s.depth(x, y) = 1.0f + 0.004f * static_cast<float>((x - 10) * (x - 10));
+  SampleOptions o;
+  o.num_points = 40;
+  const Sample plain = make_sample_from_scene(s.depth, s.seg, s.gt, s.cam, o);
+  EXPECT_TRUE(plain.normal.empty());
+  o.normals = true;
+  const Sample smp = make_sample_from_scene(s.depth, s.seg, s.gt, s.cam, o);
+  ASSERT_EQ(smp.normal.size(), 3 * smp.num_points());
+  EXPECT_EQ(smp.xyz, plain.xyz);  // the same points, normals added
+  CropOptions crop;
+  crop.mode = CropOptions::Mode::Segmentation;
+  const PointCloud cloud = depth_to_cloud(s.depth, s.cam, crop, &s.seg);
+  const PointSet whole = estimate_normals(cloud.points);
+  const PointSet drawn_only = estimate_normals(smp.xyz);
+  int differs_from_drawn_only = 0;
+  for (size_t k = 0; k < smp.num_points(); ++k) {
+    const Eigen::Map<const Vec3f> n(&smp.normal[3 * k]);
+    EXPECT_NEAR(n.norm(), 1.0f, 1e-5f);
+    size_t i = 0;
+    while (i < cloud.size() && cloud.points[i] != smp.xyz[k]) ++i;
+    ASSERT_LT(i, cloud.size());
+    EXPECT_EQ(Vec3f(n), whole[i]) << "point " << k;
+    differs_from_drawn_only += (n - drawn_only[k]).norm() > 1e-3f;
+  }
+  EXPECT_GT(differs_from_drawn_only, 0);
+}
+
 class SampleFile : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -239,6 +275,44 @@ TEST_F(SampleFile, RoundTripIsExact) {
     EXPECT_EQ(a.instances[i].num_points, b.instances[i].num_points);
     EXPECT_EQ(a.instances[i].T_cam_obj.matrix(), b.instances[i].T_cam_obj.matrix());
   }
+}
+
+TEST_F(SampleFile, NormalsRoundTripInAVersion2FileAndPlainFilesStayVersion1) {
+  const Scene s = make_scene();
+  SampleOptions o;
+  o.num_points = 50;
+  const std::string plain = (dir_ / "plain.pprs").string(), with = (dir_ / "with.pprs").string();
+  write_sample(plain, make_sample_from_scene(s.depth, s.seg, s.gt, s.cam, o));
+  o.normals = true;
+  const Sample a = make_sample_from_scene(s.depth, s.seg, s.gt, s.cam, o);
+  write_sample(with, a);
+  auto version = [](const std::string& p) {
+    std::ifstream in(p, std::ios::binary);
+    char head[8];
+    in.read(head, 8);
+    uint32_t v;
+    std::memcpy(&v, head + 4, 4);
+    return v;
+  };
+  EXPECT_EQ(version(plain), 1u);
+  EXPECT_EQ(version(with), 2u);
+  EXPECT_EQ(std::filesystem::file_size(with), std::filesystem::file_size(plain) + 50 * 3 * 4);
+  const Sample b = read_sample(with);
+  EXPECT_EQ(a.normal, b.normal);
+  EXPECT_EQ(a.xyz, b.xyz);
+  EXPECT_EQ(a.visibility, b.visibility);
+  EXPECT_TRUE(read_sample(plain).normal.empty());
+  std::filesystem::resize_file(with, std::filesystem::file_size(with) - 13);
+  try {
+    read_sample(with);
+    FAIL() << "no error for a truncated file";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("truncated"), std::string::npos) << e.what();
+  }
+  Sample bad = a;
+  bad.normal.pop_back();
+  EXPECT_THROW(write_sample((dir_ / "bad.pprs").string(), bad), Error);
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "bad.pprs"));
 }
 
 TEST_F(SampleFile, TruncatedOrForeignFilesAreNamedErrors) {
@@ -286,6 +360,45 @@ TEST(Augment, RotationKeepsObjectFrameCoordinates) {
       EXPECT_FLOAT_EQ(a.xyz[k].z(), before.xyz[k].z());  // about the camera z
     }
   }
+}
+
+TEST(Augment, NormalsTurnWithTheSceneAndStayWithTheirPoints) {
+  // The scene rotation Rz is read off a part point's rotation label
+  // (R' = Rz R); every normal must be Rz n. Dropout copies a point's normal
+  // with its coordinates.
+  const Scene s = make_scene();
+  SampleOptions o;
+  o.num_points = 80;
+  o.normals = true;
+  const Sample before = make_sample_from_scene(s.depth, s.seg, s.gt, s.cam, o);
+  size_t part = 0;
+  while (before.instance[part] < 0) ++part;
+  AugmentOptions opt;
+  opt.rotate_z_max_deg = 180;
+  for (uint64_t seed = 0; seed < 10; ++seed) {
+    Sample a = before;
+    augment(a, opt, seed);
+    using M = Eigen::Map<const Eigen::Matrix<float, 3, 3, Eigen::RowMajor>>;
+    const Eigen::Matrix3f Rz = M(&a.rotation[9 * part]) * M(&before.rotation[9 * part]).transpose();
+    for (size_t k = 0; k < a.num_points(); ++k) {
+      const Vec3f want = Rz * Eigen::Map<const Vec3f>(&before.normal[3 * k]);
+      EXPECT_LT((Eigen::Map<const Vec3f>(&a.normal[3 * k]) - want).norm(), 1e-5f) << k;
+    }
+  }
+  Sample d = before;
+  AugmentOptions drop;
+  drop.rotate_z_max_deg = 0;
+  drop.dropout_max = 0.9;
+  augment(d, drop, 7);
+  int moved = 0;
+  for (size_t k = 0; k < d.num_points(); ++k) {
+    size_t src = 0;  // the original point it now is a copy of (or itself)
+    while (src < before.num_points() && before.xyz[src] != d.xyz[k]) ++src;
+    ASSERT_LT(src, before.num_points());
+    moved += src != k;
+    for (int c = 0; c < 3; ++c) EXPECT_EQ(d.normal[3 * k + c], before.normal[3 * src + c]);
+  }
+  EXPECT_GT(moved, 0);
 }
 
 TEST(Augment, DropoutKeepsSizeAndConsistency) {

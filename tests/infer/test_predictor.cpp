@@ -1,5 +1,6 @@
 #include "infer/infer_test_util.h"
 #include "model/model_test_util.h"
+#include "pprnet/cloud/normals.h"
 #include "pprnet/cloud/sample.h"
 #include "pprnet/cluster/instances.h"
 #include "pprnet/core/error.h"
@@ -534,6 +535,56 @@ TEST_F(InferTest, ConfidenceHeadGivesProbabilitiesThatSelectionUses) {
   PredictOptions bad = permissive();
   bad.confidence_fraction = 0;
   EXPECT_THROW(conf.predict_depth(depth, ds.camera(), bad), Error);
+}
+
+// A network reading normals gets each drawn point's normal from the whole
+// cropped cloud (cloud/normals.h), untiled and tiled; run_network wants them
+// exactly when the network reads them.
+TEST_F(InferTest, NormalsNetworkGetsTheWholeCloudsNormalOfEachDrawnPoint) {
+  const data::SileaneDataset ds(data_);
+  std::vector<ClassInfo> classes;
+  for (int c = 0; c < ds.num_classes(); ++c)
+    classes.push_back(ClassInfo::make(ds.class_names()[c], ds.poseutils(c)));
+  model::NetConfig cfg = model::testing::tiny_config(ds.num_classes());
+  const Predictor plain(cfg, classes, 3);
+  cfg.point_features = "normals";
+  cfg.input_feature_dims = 3;
+  const Predictor with(cfg, classes, 3);
+  const auto depth = ds.read_depth(ds.scene_names()[1]);
+  PredictOptions o = permissive();
+  o.network_passes = 2;
+  o.keep_votes = true;
+  const auto r = with.predict_depth(depth, ds.camera(), o);
+  ASSERT_EQ(r.points.size(), 2 * 64u);
+  ASSERT_EQ(r.votes.centres.size(), 3 * r.points.size());
+  cloud::PointCloud pc = cloud::depth_to_cloud(depth, ds.camera(), cloud::CropOptions{});
+  cloud::remove_non_finite(pc);
+  const PointSet whole = cloud::estimate_normals(pc.points);
+  PointSet x(r.points.begin(), r.points.end()), n;
+  for (const Vec3f& q : x) {
+    size_t i = 0;
+    while (i < pc.size() && pc.points[i] != q) ++i;
+    ASSERT_LT(i, pc.size());
+    n.push_back(whole[i]);
+  }
+  const NetworkPredictions np = with.run_network(x, 2, &n);
+  ASSERT_EQ(np.centres.size(), r.votes.centres.size());
+  for (size_t k = 0; k < np.centres.size(); ++k)
+    ASSERT_NEAR(np.centres[k], r.votes.centres[k], 1e-5) << k;
+  // Other normals, other votes: the network reads them.
+  PointSet up(n.size(), Vec3f(0, 0, -1));
+  const NetworkPredictions other = with.run_network(x, 2, &up);
+  double moved = 0;
+  for (size_t k = 0; k < np.centres.size(); ++k)
+    moved += std::abs(other.centres[k] - np.centres[k]);
+  EXPECT_GT(moved, 0);
+  EXPECT_THROW(with.run_network(x, 2), Error);  // none given
+  PointSet short_n(n.begin(), n.end() - 1);
+  EXPECT_THROW(with.run_network(x, 2, &short_n), Error);  // one short
+  EXPECT_THROW(plain.run_network(x, 1, &n), Error);       // a network without them
+  PredictOptions tiled = permissive();
+  tiled.tiles = 2;
+  EXPECT_FALSE(with.predict_depth(depth, ds.camera(), tiled).points.empty());
 }
 
 TEST_F(InferTest, DatasetPredictionWritesOneFilePerScene) {

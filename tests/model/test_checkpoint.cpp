@@ -210,6 +210,65 @@ TEST_F(CheckpointTest, InitMatchingWeightsAddsAFreshConfidenceHead) {
   EXPECT_TRUE(init_matching_weights(path("with.ckpt"), back).empty());
 }
 
+TEST_F(CheckpointTest, InitMatchingWeightsGrowsTheInputLayersForNormalsByZeroColumns) {
+  // A network reading normals started from one that does not: the same
+  // outputs whatever the normals (the new columns are zero), the file's
+  // weights in the leading columns, nothing fresh.
+  torch::manual_seed(9);
+  PPRNet plain(tiny_config(1));
+  {
+    torch::optim::Adam opt(plain->parameters(), torch::optim::AdamOptions(1e-2));
+    train_step(plain, opt);  // non-trivial weights and BN statistics
+  }
+  save_checkpoint(path("plain.ckpt"), plain);
+  NetConfig nc = tiny_config(1);
+  nc.point_features = "normals";
+  nc.input_feature_dims = 3;
+  PPRNet with(nc);
+  EXPECT_THAT(error_of([&] { load_checkpoint(path("plain.ckpt"), with); }),
+              HasSubstr("input_feature_dims"));
+  EXPECT_TRUE(init_matching_weights(path("plain.ckpt"), with).empty());
+  const auto src = plain->named_parameters();
+  int grown = 0;
+  for (const auto& p : with->named_parameters()) {
+    const torch::Tensor& a = src[p.key()];
+    if (a.sizes() == p.value().sizes()) {
+      EXPECT_TRUE(torch::equal(p.value(), a)) << p.key();
+      continue;
+    }
+    ++grown;
+    EXPECT_TRUE(p.key().rfind("sa0.", 0) == 0 || p.key().rfind("fp0.", 0) == 0) << p.key();
+    EXPECT_EQ(p.value().size(1), a.size(1) + 3) << p.key();
+    EXPECT_TRUE(torch::equal(p.value().narrow(1, 0, a.size(1)), a)) << p.key();
+    EXPECT_EQ(p.value().narrow(1, a.size(1), 3).abs().max().item<float>(), 0.0f) << p.key();
+  }
+  // The first layer of each of sa0's scales (two in the tiny network) and fp0's.
+  EXPECT_EQ(grown, static_cast<int>(nc.sa[0].mlps.size()) + 1);
+  plain->eval();
+  with->eval();
+  torch::NoGradGuard ng;
+  const auto x = random_cloud(2, 64, 4);
+  const auto normals = torch::nn::functional::normalize(
+      torch::randn({2, 3, 64}), torch::nn::functional::NormalizeFuncOptions().dim(1));
+  const auto a = plain->forward(x), b = with->forward(x, normals);
+  EXPECT_TRUE(torch::allclose(a.centres, b.centres, 1e-5, 1e-6));
+  EXPECT_TRUE(torch::allclose(a.rotation_params, b.rotation_params, 1e-5, 1e-6));
+  EXPECT_TRUE(torch::allclose(a.visibility, b.visibility, 1e-5, 1e-6));
+  // The config keeps the features; a network cannot drop them.
+  save_checkpoint(path("with.ckpt"), with);
+  EXPECT_EQ(read_checkpoint_config(path("with.ckpt")).point_features, "normals");
+  PPRNet back(tiny_config(1));
+  EXPECT_THAT(error_of([&] { init_matching_weights(path("with.ckpt"), back); }),
+              HasSubstr("point features"));
+  // A bad pairing of the two fields is refused by the config itself.
+  NetConfig odd = tiny_config(1);
+  odd.point_features = "normals";
+  EXPECT_THAT(error_of([&] { odd.validate(); }), HasSubstr("input_feature_dims 3"));
+  odd.point_features = "colour";
+  odd.input_feature_dims = 3;
+  EXPECT_THAT(error_of([&] { odd.validate(); }), HasSubstr("point_features"));
+}
+
 TEST_F(CheckpointTest, TensorShapeMismatchAndMissingTensorAreNamed) {
   // A file whose config says one thing and whose tensors another: built by
   // hand in the same layout.

@@ -321,6 +321,61 @@ TEST_F(TrainerTest, ConfidenceHeadIsAddedToGivenWeightsAndAResumeKeepsTheRunsNet
   EXPECT_TRUE(model::read_checkpoint_config(last).has_confidence_head());
 }
 
+TEST_F(TrainerTest, NormalsAreAddedToGivenWeightsCachedApartAndKeptByAResume) {
+  TrainOptions plain = options("run_norm_plain");
+  plain.max_steps = 2;
+  train(plain);
+  const std::string plain_last = (fs::path(plain.out_dir) / "last.ckpt").string();
+  TrainOptions with = options("run_norm");
+  with.init_from = plain_last;
+  with.point_features = "normals";
+  with.max_steps = 2;
+  train(with);
+  const std::string last = (fs::path(with.out_dir) / "last.ckpt").string();
+  const model::NetConfig nc = model::read_checkpoint_config(last);
+  EXPECT_EQ(nc.point_features, "normals");
+  EXPECT_EQ(nc.input_feature_dims, 3);
+  // Its samples carry normals, in their own cache folder.
+  SampleSetOptions so = with.samples;
+  so.num_points = static_cast<size_t>(nc.npoints);
+  so.normals = true;
+  const fs::path cache = fs::path(with.cache_dir) / SampleSet::cache_key(so);
+  ASSERT_TRUE(fs::is_directory(cache)) << cache;
+  EXPECT_NE(cache.string().find("-normals"), std::string::npos);
+  for (const auto& f : fs::directory_iterator(cache))
+    EXPECT_EQ(cloud::read_sample(f.path().string()).normal.size(), 3 * so.cache_points) << f.path();
+  // The network reads them: other normals, other outputs.
+  {
+    auto m = model::load_model(last);
+    m.net->eval();
+    torch::NoGradGuard ng;
+    const auto x = torch::rand({1, nc.npoints, 3}) * 0.2;
+    const auto n1 = torch::zeros({1, 3, nc.npoints}), n2 = torch::ones({1, 3, nc.npoints});
+    EXPECT_FALSE(torch::allclose(m.net->forward(x, n1).centres, m.net->forward(x, n2).centres));
+  }
+  // A resume keeps them (the CLI resumes without the flag); a plain run's
+  // resume may not add them; a start from the normals run keeps them.
+  TrainOptions more = with;
+  more.resume = true;
+  more.init_from = "";
+  more.point_features = "";
+  more.max_steps = 3;
+  EXPECT_EQ(train(more).steps, 3);
+  EXPECT_EQ(model::read_checkpoint_config(last).point_features, "normals");
+  TrainOptions again = plain;
+  again.resume = true;
+  again.max_steps = 3;
+  again.point_features = "normals";
+  EXPECT_NE(message(again).find("--point-features"), std::string::npos) << message(again);
+  TrainOptions onward = options("run_norm_onward");
+  onward.init_from = last;
+  onward.max_steps = 1;
+  train(onward);
+  EXPECT_EQ(model::read_checkpoint_config((fs::path(onward.out_dir) / "last.ckpt").string())
+                .point_features,
+            "normals");
+}
+
 TEST_F(TrainerTest, StaleTemporaryFilesAreRemovedAtStart) {
   TrainOptions o = options("run_tmp");
   o.max_steps = 1;

@@ -1,5 +1,6 @@
 #include "pprnet/cloud/sample.h"
 
+#include "pprnet/cloud/normals.h"
 #include "pprnet/core/error.h"
 #include "pprnet/io/json_io.h"
 
@@ -61,6 +62,12 @@ Sample make_sample(const PointCloud& cloud, const Image16& segmentation,
 
   const auto idx = resample_indices(cloud.points, opts.num_points, opts.resample, opts.seed);
   const size_t N = idx.size();
+  if (opts.normals) {
+    const PointSet normals = estimate_normals(cloud.points);
+    s.normal.resize(N * 3);
+    for (size_t k = 0; k < N; ++k)
+      std::copy_n(normals[static_cast<size_t>(idx[k])].data(), 3, &s.normal[k * 3]);
+  }
   s.xyz.resize(N);
   s.instance.resize(N);
   s.class_id.resize(N);
@@ -103,13 +110,15 @@ Sample make_sample_from_scene(const DepthImage& depth, const Image16& segmentati
 // Cache file. Layout (little-endian):
 //   "PPRS" u32 version u64 N u64 M
 //   f32 xyz[N*3] i32 instance[N] i32 class[N] f32 centre[N*3] f32 rot[N*9] f32 vis[N]
+//   [version 2 only: f32 normal[N*3]]
 //   per instance: i32 gt_index, i32 segmentation_id, i32 class_id, f64 R[9], f64 t[3],
 //                 f64 occlusion_rate, f64 visibility, i64 num_points
+// Version 1: no normals (every file before they existed); version 2: normals.
 // ---------------------------------------------------------------------------
 namespace {
 
 constexpr char kMagic[4] = {'P', 'P', 'R', 'S'};
-constexpr uint32_t kVersion = 1;
+constexpr uint32_t kVersionPlain = 1, kVersionNormals = 2;
 constexpr size_t kInstanceBytes = 3 * 4 + 9 * 8 + 3 * 8 + 8 + 8 + 8;
 
 template <typename T>
@@ -149,12 +158,14 @@ struct Reader {
 void write_sample(const std::string& path, const Sample& s) {
   const uint64_t N = s.num_points(), M = s.instances.size();
   PPRNET_CHECK(s.xyz.size() == N && s.class_id.size() == N && s.centre.size() == 3 * N &&
-                   s.rotation.size() == 9 * N && s.visibility.size() == N,
+                   s.rotation.size() == 9 * N && s.visibility.size() == N &&
+                   (s.normal.empty() || s.normal.size() == 3 * N),
                "{}: inconsistent sample arrays", path);
+  const bool normals = !s.normal.empty() && N > 0;
   std::string out;
   out.reserve(16 + N * 4 * 19 + M * kInstanceBytes + 8);
   out.append(kMagic, 4);
-  put(out, kVersion);
+  put(out, normals ? kVersionNormals : kVersionPlain);
   put(out, N);
   put(out, M);
   put_vec(out, s.xyz);
@@ -163,6 +174,7 @@ void write_sample(const std::string& path, const Sample& s) {
   put_vec(out, s.centre);
   put_vec(out, s.rotation);
   put_vec(out, s.visibility);
+  if (normals) put_vec(out, s.normal);
   for (const auto& lab : s.instances) {
     put(out, static_cast<int32_t>(lab.gt_index));
     put(out, static_cast<int32_t>(lab.segmentation_id));
@@ -187,11 +199,14 @@ Sample read_sample(const std::string& path) {
                "{}: not a pprnet sample file (bad magic)", path);
   Reader r{buf, path, 4};
   const auto version = r.get<uint32_t>();
-  PPRNET_CHECK(version == kVersion, "{}: sample file version {} (this build reads {})", path,
-               version, kVersion);
+  PPRNET_CHECK(version == kVersionPlain || version == kVersionNormals,
+               "{}: sample file version {} (this build reads {} and {})", path, version,
+               kVersionPlain, kVersionNormals);
+  const bool normals = version == kVersionNormals;
   const auto N = r.get<uint64_t>();
   const auto M = r.get<uint64_t>();
-  const uint64_t expected = 4 + 4 + 8 + 8 + N * 4 * (3 + 1 + 1 + 3 + 9 + 1) + M * kInstanceBytes;
+  const uint64_t expected =
+      4 + 4 + 8 + 8 + N * 4 * (3 + 1 + 1 + 3 + 9 + 1 + (normals ? 3 : 0)) + M * kInstanceBytes;
   PPRNET_CHECK(buf.size() == expected, "{}: sample file is {} bytes, expected {} ({})", path,
                buf.size(), expected, buf.size() < expected ? "truncated" : "trailing data");
   Sample s;
@@ -201,6 +216,7 @@ Sample read_sample(const std::string& path) {
   r.get_vec(s.centre, N * 3);
   r.get_vec(s.rotation, N * 9);
   r.get_vec(s.visibility, N);
+  if (normals) r.get_vec(s.normal, N * 3);
   s.instances.resize(M);
   for (auto& lab : s.instances) {
     lab.gt_index = r.get<int32_t>();
@@ -244,6 +260,10 @@ void augment(Sample& s, const AugmentOptions& opts, uint64_t seed) {
       rot_point(&s.centre[3 * k]);
       Eigen::Map<Eigen::Matrix<float, 3, 3, Eigen::RowMajor>> R(&s.rotation[9 * k]);
       R = (Rz.cast<float>() * R).eval();
+      if (!s.normal.empty()) {
+        Eigen::Map<Vec3f> nrm(&s.normal[3 * k]);
+        nrm = (Rz.cast<float>() * nrm).eval();
+      }
     }
     for (auto& lab : s.instances) {
       lab.T_cam_obj.R = Rz * lab.T_cam_obj.R;
@@ -280,6 +300,7 @@ void augment(Sample& s, const AugmentOptions& opts, uint64_t seed) {
         s.instance[d] = s.instance[src];
         s.class_id[d] = s.class_id[src];
         s.visibility[d] = s.visibility[src];
+        if (!s.normal.empty()) std::copy_n(&s.normal[3 * src], 3, &s.normal[3 * d]);
       }
     }
   }

@@ -46,6 +46,10 @@ struct Sample {
   std::vector<float> centre;      ///< [N,3]
   std::vector<float> rotation;    ///< [N,9] row-major
   std::vector<float> visibility;  ///< [N]
+  /// [N,3] unit surface normals (cloud/normals.h), estimated on the whole
+  /// cloud before resampling; empty when not asked for
+  /// (SampleOptions::normals).
+  std::vector<float> normal;
   std::vector<InstanceLabel> instances;
 
   size_t num_points() const { return instance.size(); }
@@ -58,6 +62,9 @@ struct SampleOptions {
   Resample resample = Resample::Random;       ///< how N points are chosen
   VisibilityLabel visibility = VisibilityLabel::PointRatio;
   uint64_t seed = 0;                          ///< resampling seed
+  /// Also estimate each point's normal (cloud/normals.h, default options)
+  /// on the whole cloud, before resampling: Sample::normal.
+  bool normals = false;
 };
 
 /// Builds a labelled sample from a scene: `cloud` with its source pixels,
@@ -75,7 +82,9 @@ Sample make_sample_from_scene(const DepthImage& depth, const Image16& segmentati
 
 /// Binary cache file (".pprs"): magic, version, sizes, arrays. Atomic write;
 /// the reader checks magic, version and every size against the file length
-/// (a truncated file is an error naming it).
+/// (a truncated file is an error naming it). A sample without normals is
+/// written as version 1 (the files of every earlier build), one with
+/// normals as version 2; both are read.
 void write_sample(const std::string& path, const Sample& s);
 Sample read_sample(const std::string& path);
 
@@ -91,7 +100,8 @@ struct AugmentOptions {
 };
 
 /// Applies the augmentation in place, deterministic given `seed`. Labels move
-/// with the points (centres and rotations rotate with the scene).
+/// with the points (centres, rotations and normals rotate with the scene; a
+/// dropped point's copy takes its normal too; the noise moves points only).
 void augment(Sample& s, const AugmentOptions& opts, uint64_t seed);
 
 }  // namespace pprnet::cloud

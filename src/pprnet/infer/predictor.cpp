@@ -1,9 +1,10 @@
 #include "pprnet/infer/predictor.h"
 
+#include "pprnet/cloud/normals.h"
 #include "pprnet/cloud/tiles.h"
 #include "pprnet/core/error.h"
-#include "pprnet/core/stopwatch.h"
 #include "pprnet/core/log.h"
+#include "pprnet/core/stopwatch.h"
 #include "pprnet/io/mesh_io.h"
 #include "pprnet/io/poseutils_io.h"
 #include "pprnet/model/checkpoint.h"
@@ -141,11 +142,19 @@ const model::NetConfig& Predictor::config() const { return impl_->config; }
 const std::vector<ClassInfo>& Predictor::classes() const { return impl_->classes; }
 const std::string& Predictor::model_path() const { return impl_->path; }
 
-NetworkPredictions Predictor::run_network(const PointSet& points, int64_t passes) const {
+NetworkPredictions Predictor::run_network(const PointSet& points, int64_t passes,
+                                          const PointSet* normals) const {
   const int64_t n = static_cast<int64_t>(points.size());
   PPRNET_CHECK(n >= 1, "run_network: need N >= 1 points, got none");
   PPRNET_CHECK(passes >= 1 && n % passes == 0,
                "run_network: {} points do not split into {} samples of equal size", n, passes);
+  const bool wants_normals = impl_->config.point_features == "normals";
+  PPRNET_CHECK(wants_normals == (normals != nullptr),
+               wants_normals ? "run_network: the network reads normals; none were given"
+                             : "run_network: normals given to a network that does not read them");
+  PPRNET_CHECK(!normals || normals->size() == points.size(),
+               "run_network: {} normals for {} points", normals ? normals->size() : 0,
+               points.size());
   NetworkPredictions out;
   out.points = points;
   // Read in place (PointSet is [N, 3] packed floats); the forward pass does
@@ -157,7 +166,13 @@ NetworkPredictions Predictor::run_network(const PointSet& points, int64_t passes
   {
     std::lock_guard<std::mutex> lock(impl_->net_mutex);
     torch::NoGradGuard ng;
-    o = impl_->net->forward(in);
+    torch::Tensor features;  // [passes, 3, N / passes]
+    if (normals)
+      features = torch::from_blob(const_cast<float*>(normals->data()->data()),
+                                  {passes, n / passes, 3}, torch::kFloat32)
+                     .transpose(1, 2)
+                     .contiguous();
+    o = impl_->net->forward(in, features);
   }
   auto copy = [](const torch::Tensor& t, std::vector<float>& v) {
     const torch::Tensor c = t.to(torch::kFloat32).contiguous();
@@ -205,18 +220,26 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
   // network_passes samples of n points (seeds seed, seed + 1, ...), one batch;
   // with tiles, one sample per tile and pass, drawn from the tile's window.
   const int64_t passes = options.network_passes;
-  PointSet net_points;
+  // A point-features network: each point's normal on the whole cropped
+  // cloud, drawn with it (the training samples' way).
+  const bool normals = impl_->config.point_features == "normals";
+  const PointSet cloud_normals = normals ? cloud::estimate_normals(pc.points) : PointSet{};
+  PointSet net_points, net_normals;
   std::vector<uint8_t> votes;  // tiled: 1 where the sampled point lies in its tile's core
   int64_t samples = 0;
   if (!pc.empty()) {
     if (options.tiles == 1) {
       net_points.reserve(static_cast<size_t>(passes * n));
       for (int64_t k = 0; k < passes; ++k) {
-        const PointSet s = cloud::gather(
-            pc.points, cloud::resample_indices(pc.points, static_cast<size_t>(n),
-                                               cloud::Resample::Random,
-                                               options.seed + static_cast<uint64_t>(k)));
+        const auto idx =
+            cloud::resample_indices(pc.points, static_cast<size_t>(n), cloud::Resample::Random,
+                                    options.seed + static_cast<uint64_t>(k));
+        const PointSet s = cloud::gather(pc.points, idx);
         net_points.insert(net_points.end(), s.begin(), s.end());
+        if (normals) {
+          const PointSet sn = cloud::gather(cloud_normals, idx);
+          net_normals.insert(net_normals.end(), sn.begin(), sn.end());
+        }
       }
       samples = passes;
     } else {
@@ -225,7 +248,11 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
         for (const auto& c : impl_->classes) margin = std::max(margin, 0.5 * c.diameter);
       const auto tiles = cloud::make_tiles(pc.points, options.tiles, margin);
       std::vector<PointSet> window_points;  // each window's points, gathered once for every pass
-      for (const auto& tile : tiles) window_points.push_back(cloud::gather(pc.points, tile.window));
+      std::vector<PointSet> window_normals;
+      for (const auto& tile : tiles) {
+        window_points.push_back(cloud::gather(pc.points, tile.window));
+        if (normals) window_normals.push_back(cloud::gather(cloud_normals, tile.window));
+      }
       for (int64_t k = 0; k < passes; ++k)
         for (size_t t = 0; t < tiles.size(); ++t) {
           const auto& tile = tiles[t];
@@ -236,6 +263,7 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
                                                    static_cast<int64_t>(t)));
           for (int32_t i : idx) {
             net_points.push_back(wp[static_cast<size_t>(i)]);
+            if (normals) net_normals.push_back(window_normals[t][static_cast<size_t>(i)]);
             votes.push_back(tile.in_core[static_cast<size_t>(i)]);
           }
           ++samples;
@@ -248,7 +276,7 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
   double net_ms = 0;
   if (!net_points.empty()) {
     t0.reset();
-    np = run_network(net_points, samples);
+    np = run_network(net_points, samples, normals ? &net_normals : nullptr);
     net_ms = t0.ms();
   }
   // Every pass votes: the cluster sizes scale with the votes per point of

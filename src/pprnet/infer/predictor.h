@@ -19,9 +19,11 @@
 //
 // Preprocessing (cloud/point_cloud.h, the trainer's): depth → camera-frame
 // points, background removed per CropOptions, non-finite points dropped
-// (counted), then `num_points` (the network's npoints) points drawn at
-// random (repeating when short) — the same Resample::Random the training
-// samples use. An empty cloud gives zero detections (no error).
+// (counted), with a point-features network each point's normal estimated on
+// that whole cloud (cloud/normals.h, as the training samples), then
+// `num_points` (the network's npoints) points drawn at random (repeating
+// when short) — the same Resample::Random the training samples use. An
+// empty cloud gives zero detections (no error).
 //
 // Thread safety: predict_* may be called from several threads; the network
 // forward pass is serialised by an internal mutex, the rest runs
@@ -97,7 +99,12 @@ class Predictor {
   /// (resampled beforehand to the network's npoints). With passes > 1 the
   /// points are `passes` samples of N / passes points each, run as one batch
   /// (PredictOptions::network_passes); the outputs keep the input's order.
-  NetworkPredictions run_network(const PointSet& points, int64_t passes = 1) const;
+  /// A network with point features (config().point_features "normals")
+  /// needs `normals`, one per point, estimated on the whole cloud the points
+  /// were drawn from (cloud/normals.h, as predict_cloud does); otherwise it
+  /// must be null.
+  NetworkPredictions run_network(const PointSet& points, int64_t passes = 1,
+                                 const PointSet* normals = nullptr) const;
 
  private:
   struct Impl;

@@ -113,13 +113,26 @@ NetConfig config_of(torch::serialize::InputArchive& ar, const std::string& path)
 /// their dotted names are appended to `fresh`.
 void load_tensors(torch::nn::Module& module, torch::serialize::InputArchive& ar,
                   const std::string& prefix, const std::string& path,
-                  std::vector<std::string>* fresh = nullptr) {
+                  std::vector<std::string>* fresh = nullptr, bool widen_inputs = false) {
   torch::NoGradGuard no_grad;
+  // widen_inputs: the network reads more input channels than the file's
+  // (point features added); the layers that read them, under sa0 and fp0,
+  // differ from the file only in dim 1 (input columns), the new ones last.
+  auto widened = [&](const torch::Tensor& src, const torch::Tensor& dst) {
+    if (!widen_inputs || src.dim() != dst.dim() || src.dim() < 2) return false;
+    if (prefix.rfind("sa0.", 0) != 0 && prefix.rfind("fp0.", 0) != 0) return false;
+    for (int64_t d = 0; d < src.dim(); ++d)
+      if (d != 1 && src.size(d) != dst.size(d)) return false;
+    return src.size(1) < dst.size(1);
+  };
   auto load_one = [&](const std::string& name, torch::Tensor& dst, bool is_buffer) {
     torch::Tensor src;
     const bool found = ar.try_read(name, src, is_buffer);
     if (found && src.sizes() == dst.sizes()) {
       dst.copy_(src);
+    } else if (found && widened(src, dst)) {
+      dst.zero_();
+      dst.narrow(1, 0, src.size(1)).copy_(src);
     } else if (fresh) {
       fresh->push_back(prefix + name);
     } else if (!found) {
@@ -134,7 +147,7 @@ void load_tensors(torch::nn::Module& module, torch::serialize::InputArchive& ar,
   for (auto& child : module.named_children()) {
     torch::serialize::InputArchive sub;
     if (ar.try_read(child.key(), sub)) {
-      load_tensors(*child.value(), sub, prefix + child.key() + ".", path, fresh);
+      load_tensors(*child.value(), sub, prefix + child.key() + ".", path, fresh, widen_inputs);
     } else if (fresh) {
       for (auto& p : child.value()->named_parameters())
         fresh->push_back(prefix + child.key() + "." + p.key());
@@ -144,15 +157,16 @@ void load_tensors(torch::nn::Module& module, torch::serialize::InputArchive& ar,
   }
 }
 
-/// for_init: leave out num_classes, npoints and confidence_head (what
-/// init_matching_weights may change).
+/// for_init: leave out num_classes, npoints, confidence_head and the point
+/// features (what init_matching_weights may change; it checks the features).
 std::string config_difference(const NetConfig& a, const NetConfig& b, bool for_init = false) {
   const nlohmann::json ja = to_json(a), jb = to_json(b);
   std::string diff;
   for (auto it = ja.begin(); it != ja.end(); ++it) {
     if (it.key() == "preset" || it.key() == "bn_momentum") continue;  // not architecture
-    if (for_init && (it.key() == "num_classes" || it.key() == "npoints" ||
-                     it.key() == "confidence_head"))
+    if (for_init &&
+        (it.key() == "num_classes" || it.key() == "npoints" || it.key() == "confidence_head" ||
+         it.key() == "input_feature_dims" || it.key() == "point_features"))
       continue;
     if (!jb.contains(it.key()) || jb[it.key()] != it.value()) {
       if (!diff.empty()) diff += ", ";
@@ -213,10 +227,18 @@ std::vector<std::string> init_matching_weights(const std::string& path, PPRNet& 
     fail("checkpoint {}: its network differs from this one in more than the number of classes "
          "and points and the confidence head: {}",
          path, diff);
+  const NetConfig& mine = net->config();
+  const bool widen = saved.input_feature_dims == 0 && mine.input_feature_dims > 0;
+  PPRNET_CHECK(widen || (saved.input_feature_dims == mine.input_feature_dims &&
+                         saved.point_features == mine.point_features),
+               "checkpoint {}: its network reads point features \"{}\" ({} channels), this one "
+               "\"{}\" ({}); a network can only add features to one without any",
+               path, saved.point_features, saved.input_feature_dims, mine.point_features,
+               mine.input_feature_dims);
   torch::serialize::InputArchive model_ar;
   if (!ar.try_read("model", model_ar)) fail("checkpoint {}: no 'model' entry", path);
   std::vector<std::string> fresh;
-  load_tensors(*net, model_ar, "", path, &fresh);
+  load_tensors(*net, model_ar, "", path, &fresh, widen);
   return fresh;
 }
 

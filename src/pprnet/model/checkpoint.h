@@ -58,9 +58,14 @@ int64_t load_checkpoint(const std::string& path, PPRNet& net,
 /// depends on) or in the confidence head (added or dropped): every tensor
 /// whose name and shape agree is copied, the others — the semantic head, a
 /// new confidence head, and the first layer of each pose head, whose input
-/// grows by the class scores — keep their fresh initialisation. Throws
-/// pprnet::Error when the configs differ in anything else (naming the
-/// fields). Returns the names left fresh.
+/// grows by the class scores — keep their fresh initialisation. A network
+/// that adds point features (NetConfig::point_features) to one without
+/// any: its two layers that read them (the first of sa0's MLP and of
+/// fp0's) take the file's weights in their leading input columns and zeros
+/// in the new ones, so it computes what the file's network computes until
+/// training moves them (not "fresh"). Throws pprnet::Error when the configs
+/// differ in anything else (naming the fields), or when the file has
+/// point features this network lacks. Returns the names left fresh.
 std::vector<std::string> init_matching_weights(const std::string& path, PPRNet& net);
 
 /// Writes the network of checkpoint `in` without its optimiser state to

@@ -38,10 +38,22 @@ int64_t NetConfig::feature_dim() const {
   return fp.empty() || fp.front().empty() ? 0 : fp.front().back();
 }
 
+std::vector<std::string> point_feature_names() { return {"normals"}; }
+
+int64_t point_feature_dims(const std::string& point_features) {
+  if (point_features.empty()) return 0;
+  if (point_features == "normals") return 3;
+  fail("net config: point_features must be \"normals\" or empty (got \"{}\")", point_features);
+}
+
 void NetConfig::validate() const {
   PPRNET_CHECK(npoints > 0, "net config: npoints must be > 0 (got {})", npoints);
   PPRNET_CHECK(input_feature_dims >= 0, "net config: input_feature_dims must be >= 0 (got {})",
                input_feature_dims);
+  if (!point_features.empty())
+    PPRNET_CHECK(input_feature_dims == point_feature_dims(point_features),
+                 "net config: point_features \"{}\" needs input_feature_dims {} (got {})",
+                 point_features, point_feature_dims(point_features), input_feature_dims);
   PPRNET_CHECK(num_classes >= 1, "net config: num_classes must be >= 1 (got {})", num_classes);
   PPRNET_CHECK(input_scale > 0, "net config: input_scale must be > 0 (got {})", input_scale);
   PPRNET_CHECK(!sa.empty(), "net config: at least one SA level is needed");
@@ -154,6 +166,7 @@ nlohmann::json to_json(const NetConfig& c) {
   j["preset"] = c.preset;
   j["npoints"] = c.npoints;
   j["input_feature_dims"] = c.input_feature_dims;
+  if (!c.point_features.empty()) j["point_features"] = c.point_features;  // absent before
   j["num_classes"] = c.num_classes;
   j["input_scale"] = c.input_scale;
   j["sa"] = nlohmann::json::array();
@@ -194,6 +207,7 @@ NetConfig net_config_from_json(const nlohmann::json& j, const std::string& where
   c.preset = get_optional<std::string>(j, "preset", "custom", where);
   c.npoints = get_field<int64_t>(j, "npoints", where);
   c.input_feature_dims = get_optional<int64_t>(j, "input_feature_dims", 0, where);
+  c.point_features = get_optional<std::string>(j, "point_features", "", where);
   c.num_classes = get_field<int64_t>(j, "num_classes", where);
   c.input_scale = get_optional<double>(j, "input_scale", 1000.0, where);
   if (!j.contains("sa") || !j["sa"].is_array()) fail("{}: missing list 'sa'", where);

@@ -38,6 +38,15 @@ struct NetConfig {
   std::string preset = "custom";   ///< "paper", "fast" or "custom" (informational)
   int64_t npoints = 16384;         ///< points per cloud the network is meant for
   int64_t input_feature_dims = 0;  ///< extra per-point input channels (0 = xyz only)
+  /// What those channels are, for the programs that feed the network
+  /// (train, predict): "" — none, or features a caller supplies itself (the
+  /// tests); "normals" — each point's unit surface normal, camera frame,
+  /// estimated on the whole cropped cloud before resampling
+  /// (cloud/normals.h; input_feature_dims 3). `train --point-features
+  /// normals` sets it; with --init-from a network without them grows its
+  /// two input layers (sa0's and fp0's first) by zero columns, so that it
+  /// starts as the network it continues (init_matching_weights).
+  std::string point_features;
   int64_t num_classes = 1;         ///< Nc; the semantic head exists only when Nc > 1
   double input_scale = 1000.0;     ///< net units per metre (1000 = mm, as the reference)
   std::vector<SALevel> sa;         ///< coarse-to-fine order of construction (fine first)
@@ -90,6 +99,10 @@ NetConfig fast_preset(int64_t num_classes = 1);
 /// By name ("paper" | "fast"); throws pprnet::Error listing the known names.
 NetConfig preset_by_name(const std::string& name, int64_t num_classes = 1);
 std::vector<std::string> preset_names();
+/// The point features NetConfig::point_features accepts ("" = none).
+std::vector<std::string> point_feature_names();
+/// Input channels a point_features value needs (normals: 3; "": 0).
+int64_t point_feature_dims(const std::string& point_features);
 /// The rotation outputs NetConfig::rotation_output accepts.
 std::vector<std::string> rotation_output_names();
 

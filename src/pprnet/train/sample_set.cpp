@@ -25,9 +25,10 @@ std::string SampleSet::cache_key(const SampleSetOptions& o) {
   if (o.crop == cloud::CropKind::EmptyBin)
     crop += fmt::format("-m{:g}-k{:g}-r{}-u{:g}", o.reference_margin * 1000, o.reference_sigmas,
                         o.reference_median_radius, o.uncropped_fraction);
-  return fmt::format("pprs-v2-p{}-{}-{}-{}-s{}", o.cache_points, o.use_ideal_depth ? "ideal" : "noisy",
+  return fmt::format("pprs-v2-p{}-{}-{}-{}-s{}{}", o.cache_points,
+                     o.use_ideal_depth ? "ideal" : "noisy",
                      o.visibility == cloud::VisibilityLabel::PointRatio ? "ratio" : "occl", crop,
-                     o.seed);
+                     o.seed, o.normals ? "-normals" : "");
 }
 
 bool scene_is_uncropped(const std::string& scene, uint64_t seed, double fraction) {
@@ -177,6 +178,7 @@ void SampleSet::add_folder(const data::SileaneDataset& ds, const std::string& da
             so.num_points = opts.cache_points;
             so.visibility = opts.visibility;
             so.seed = opts.seed ^ (0x9E3779B97F4A7C15ull * (i + 1));
+            so.normals = opts.normals;
             const cloud::Sample s = cloud::make_sample(pc, seg, gt, ds.camera(), so);
             cloud::write_sample((fs::path(dir) / (name + ".pprs")).string(), s);
           }
@@ -228,6 +230,8 @@ cloud::Sample subsample_indices(const cloud::Sample& s, const std::vector<int32_
   o.instance.resize(n);
   o.class_id.resize(n);
   o.visibility.resize(n);
+  const bool normals = !s.normal.empty();
+  if (normals) o.normal.resize(3 * n);
   for (size_t k = 0; k < n; ++k) {
     const size_t i = static_cast<size_t>(idx[k]);
     o.xyz[k] = s.xyz[i];
@@ -236,6 +240,7 @@ cloud::Sample subsample_indices(const cloud::Sample& s, const std::vector<int32_
     o.instance[k] = s.instance[i];
     o.class_id[k] = s.class_id[i];
     o.visibility[k] = s.visibility[i];
+    if (normals) std::copy_n(&s.normal[3 * i], 3, &o.normal[3 * k]);
   }
   return o;
 }
@@ -243,6 +248,8 @@ cloud::Sample subsample_indices(const cloud::Sample& s, const std::vector<int32_
 cloud::Sample SampleSet::get(size_t i, uint64_t seed, const cloud::AugmentOptions* augment) const {
   PPRNET_CHECK(i < files_.size(), "sample index {} out of range ({} samples)", i, files_.size());
   cloud::Sample s = cloud::read_sample(files_[i]);
+  PPRNET_CHECK(!opts_.normals || !s.normal.empty(),
+               "{}: the cached sample has no normals (a cache made without them)", files_[i]);
   if (opts_.tiles > 1) {
     // Points outside the window's core are context only, as at inference
     // (their votes are dropped there): no loss on them.

@@ -72,6 +72,10 @@ struct SampleSetOptions {
   /// Metres a tile's core is grown by; 0 = half the largest class diameter
   /// (10 × poseutils distance_threshold), as inference's default.
   double tile_margin = 0;
+  /// Estimate each point's normal on the whole cropped cloud before the
+  /// cache's resampling (cloud/normals.h; the network's point_features
+  /// "normals"). Part of the cache key ("…-normals").
+  bool normals = false;
 };
 
 /// One dataset folder, preprocessed.

@@ -63,6 +63,7 @@ std::vector<size_t> epoch_permutation(size_t n, uint64_t seed, int epoch) {
 
 struct Batch {
   torch::Tensor xyz, centres, rotations, visibility, class_ids;
+  torch::Tensor features;  ///< [B, 3, N] normals; undefined without point features
   torch::Tensor weights;  ///< [B, N] 0 for input-only points; undefined when there are none
 };
 
@@ -75,6 +76,9 @@ Batch make_batch(const std::vector<cloud::Sample>& samples) {
   b.rotations = torch::empty({B, N, 3, 3}, torch::kFloat32);
   b.visibility = torch::empty({B, N}, torch::kFloat32);
   b.class_ids = torch::empty({B, N}, torch::kInt64);
+  const bool normals = !samples.front().normal.empty();
+  torch::Tensor normal_rows;  // [B, N, 3], transposed to the network's [B, 3, N] below
+  if (normals) normal_rows = torch::empty({B, N, 3}, torch::kFloat32);
   for (int64_t i = 0; i < B; ++i) {
     const auto& s = samples[i];
     PPRNET_CHECK(static_cast<int64_t>(s.num_points()) == N, "samples of one batch differ in size");
@@ -82,6 +86,10 @@ Batch make_batch(const std::vector<cloud::Sample>& samples) {
     std::copy(s.centre.begin(), s.centre.end(), b.centres[i].data_ptr<float>());
     std::copy(s.rotation.begin(), s.rotation.end(), b.rotations[i].data_ptr<float>());
     std::copy(s.visibility.begin(), s.visibility.end(), b.visibility[i].data_ptr<float>());
+    if (normals) {
+      PPRNET_CHECK(s.normal.size() == 3 * s.num_points(), "samples of one batch differ in normals");
+      std::copy(s.normal.begin(), s.normal.end(), normal_rows[i].data_ptr<float>());
+    }
     int64_t* c = b.class_ids[i].data_ptr<int64_t>();
     for (int64_t k = 0; k < N; ++k) c[k] = s.instance[k] < 0 ? -1 : s.class_id[k];
     for (int64_t k = 0; k < N; ++k) {
@@ -90,6 +98,7 @@ Batch make_batch(const std::vector<cloud::Sample>& samples) {
       b.weights.data_ptr<float>()[i * N + k] = 0.0f;
     }
   }
+  if (normals) b.features = normal_rows.transpose(1, 2).contiguous();
   return b;
 }
 
@@ -288,6 +297,7 @@ TrainReport train(const TrainOptions& o) {
   const bool init = !(o.resume && have_last) && !o.init_from.empty();
   int64_t init_classes = 0, init_points = 0;  // of the --init-from checkpoint
   bool init_confidence = false;               // its network has a confidence head
+  int64_t init_features = 0;                  // its input feature channels
   if (o.resume && have_last) {
     cfg = model::read_checkpoint_config(last_path);
   } else if (init) {
@@ -295,6 +305,7 @@ TrainReport train(const TrainOptions& o) {
     init_classes = cfg.num_classes;
     init_points = cfg.npoints;
     init_confidence = cfg.has_confidence_head();
+    init_features = cfg.input_feature_dims;
   } else if (!o.config_override.is_null() && !o.config_override.empty()) {
     cfg = model::net_config_from_json(o.config_override, "config override");
   } else {
@@ -324,6 +335,28 @@ TrainReport train(const TrainOptions& o) {
                  last_path);
     if (!cfg.has_confidence_head()) cfg.confidence_head = model::kConfidenceHeadWidths;
   }
+  if (!o.point_features.empty() || init) {
+    const std::string from = (o.resume && have_last) ? last_path : o.init_from;
+    if (o.resume && have_last)
+      PPRNET_CHECK(o.point_features.empty() || o.point_features == cfg.point_features,
+                   "--point-features {}: the run in {} reads \"{}\"; drop --point-features to "
+                   "continue it",
+                   o.point_features, last_path, cfg.point_features);
+    else if (init)
+      PPRNET_CHECK(o.point_features.empty() || cfg.point_features.empty() ||
+                       o.point_features == cfg.point_features,
+                   "--point-features \"{}\": {} reads point features \"{}\"; give "
+                   "--point-features {} to continue it",
+                   o.point_features, from, cfg.point_features, cfg.point_features);
+    if (!o.point_features.empty()) {
+      cfg.point_features = o.point_features;
+      cfg.input_feature_dims = model::point_feature_dims(o.point_features);
+    }
+  }
+  PPRNET_CHECK(cfg.point_features == "normals" || cfg.input_feature_dims == 0,
+               "the network reads {} input feature channels that training cannot supply "
+               "(point_features \"{}\"; only \"normals\" is built)",
+               cfg.input_feature_dims, cfg.point_features);
   if (o.resume && have_last) {
     PPRNET_CHECK(o.preset.empty() || o.preset == cfg.preset,
                  "--resume: {} was trained with preset \"{}\", not \"{}\"; drop --preset (or "
@@ -334,6 +367,8 @@ TrainReport train(const TrainOptions& o) {
       want.num_classes = cfg.num_classes;
       want.rotation_output = cfg.rotation_output;  // checked above
       want.confidence_head = cfg.confidence_head;  // the run's (checked above)
+      want.point_features = cfg.point_features;    // the run's (checked above)
+      want.input_feature_dims = cfg.input_feature_dims;
       if (o.num_points > 0) want.npoints = o.num_points;  // checked above too
       json a = model::to_json(want), b = model::to_json(cfg);
       a.erase("bn_momentum");  // a schedule, not the architecture
@@ -348,6 +383,7 @@ TrainReport train(const TrainOptions& o) {
   // Data.
   SampleSetOptions so = o.samples;
   so.num_points = static_cast<size_t>(cfg.npoints);
+  so.normals = cfg.point_features == "normals";
   so.cache_points = std::max(so.cache_points, so.num_points);
   so.progress = o.progress && chief;
   const std::string cache = o.cache_dir.empty() ? (run / "cache").string() : o.cache_dir;
@@ -407,12 +443,18 @@ TrainReport train(const TrainOptions& o) {
     // classes (a single-part model starting a mixed bin) gives what fits;
     // one with another point count, all of its weights.
     if (init_classes == cfg.num_classes && init_points == cfg.npoints &&
-        init_confidence == cfg.has_confidence_head()) {
+        init_confidence == cfg.has_confidence_head() && init_features == cfg.input_feature_dims) {
       model::load_checkpoint(o.init_from, net, nullptr);
       if (chief) log::info("initialised from the weights of {}", o.init_from);
     } else {
       const auto fresh = model::init_matching_weights(o.init_from, net);
-      if (chief && fresh.empty())
+      if (chief && init_features != cfg.input_feature_dims)
+        log::info(
+            "initialised from the weights of {}; its input layers (sa0, fp0) grown by {} "
+            "zero columns for the point features \"{}\"{}",
+            o.init_from, cfg.input_feature_dims - init_features, cfg.point_features,
+            fresh.empty() ? "" : fmt::format(" ({} tensors left fresh)", fresh.size()));
+      else if (chief && fresh.empty())
         log::info("initialised from the weights of {} (trained on {} points, now {})",
                   o.init_from, init_points, cfg.npoints);
       else if (chief)
@@ -504,7 +546,7 @@ TrainReport train(const TrainOptions& o) {
         ss.push_back(val_set->get(static_cast<size_t>(i), mix(o.seed, 777 + i), nullptr));
       const Batch b = make_batch(ss);
       Terms t;
-      batch_loss(net->forward(b.xyz), b, classes, lo, t);
+      batch_loss(net->forward(b.xyz, b.features), b, classes, lo, t);
       vt.total += t.total * static_cast<double>(ss.size());
       count += static_cast<int64_t>(ss.size());
     }
@@ -526,7 +568,7 @@ TrainReport train(const TrainOptions& o) {
     opt.zero_grad();
     Terms terms;
     torch::Tensor loss = timed_ms(split.forward_ms, [&] {
-      const model::NetOutput out = net->forward(b.xyz);
+      const model::NetOutput out = net->forward(b.xyz, b.features);
       return batch_loss(out, b, classes, lo, terms);
     });
     PPRNET_CHECK(std::isfinite(terms.total),

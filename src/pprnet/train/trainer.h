@@ -79,6 +79,13 @@ struct TrainOptions {
   /// starts fresh). A resume keeps the run's network; asking for the head
   /// on a run without it is refused.
   bool confidence_head = false;
+  /// Per-point input features (model::NetConfig::point_features: "" none,
+  /// "normals"). For a new network, or added to an init_from network
+  /// without any (its input layers grow by zero columns: it starts as that
+  /// network). A resume keeps the run's; asking for others is refused, as is
+  /// dropping an init_from network's features. The samples then carry
+  /// normals (SampleSetOptions::normals, their own cache folder).
+  std::string point_features;
   int epochs = 250;             ///< reference 250
   int batch = 8;                ///< samples per step and process (reference 8)
   double lr = 1e-3;
