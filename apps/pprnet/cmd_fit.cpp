@@ -72,6 +72,7 @@ struct Args {
   double class_balance = 0;  ///< train --class-balance (a mixed bin's small parts)
   std::string rotation;      ///< train --rotation ("" = the preset's, Euler angles)
   bool confidence_head = false;  ///< train --confidence-head; tune then picks confidence_select
+  std::string point_features;    ///< train --point-features ("" = none)
   bool restart = false;
   bool no_icp = false;
   std::string command;  ///< the options as given (the card's "Reproduce")
@@ -203,6 +204,7 @@ json Fit::config() const {
   if (a_.class_balance > 0) c["class_balance"] = a_.class_balance;
   if (!a_.rotation.empty()) c["rotation"] = a_.rotation;
   if (a_.confidence_head) c["confidence_head"] = true;
+  if (!a_.point_features.empty()) c["point_features"] = a_.point_features;
   return c;
 }
 
@@ -222,7 +224,7 @@ void Fit::load_or_init() {
                    "(or --restart starts over, or --work another folder)",
                    work_.string(), k, old.contains(k) ? old[k].dump() : "(unset)", v.dump());
     // An option the fit was started with and that is not given now (those
-    // written only when set: class balance, rotation, confidence head).
+    // written only when set: class balance, rotation, confidence head, point features).
     for (const auto& [k, v] : old.items())
       PPRNET_CHECK(now.contains(k),
                    "fit: {} was started with {} = {}, not without it: the same options resume "
@@ -536,6 +538,7 @@ void Fit::stage_train() {
         x.insert(x.end(), {"--class-balance", fmt::format("{}", a_.class_balance)});
       if (!a_.rotation.empty()) x.insert(x.end(), {"--rotation", a_.rotation});
       if (a_.confidence_head) x.push_back("--confidence-head");
+      if (!a_.point_features.empty()) x.insert(x.end(), {"--point-features", a_.point_features});
       if (resume) x.push_back("--resume");
       else {
         x.insert(x.end(), {"--preset", a_.preset});
@@ -848,7 +851,10 @@ void Fit::stage_card() {
                                 : std::string()) +
           (a_.rotation.empty() ? std::string()
                                : fmt::format(", rotation output `{}`", a_.rotation)) +
-          (a_.confidence_head ? ", with the PPR-Net++ confidence head" : ""));
+          (a_.confidence_head ? ", with the PPR-Net++ confidence head" : "") +
+          (a_.point_features.empty()
+               ? std::string()
+               : fmt::format(", point features `{}` as input", a_.point_features)));
   md += fmt::format("\nReproduce: `pprnet fit {}`\n", st_.value("command", std::string()));
   pprnet::io::write_file_atomic((out_ / "README.md").string(), md);
   json summary = st_;
@@ -936,6 +942,10 @@ void setup(CLI::App& root) {
   cmd->add_option("--rotation", a->rotation,
                   "train --rotation: the rotation head's output (euler = the paper's, 6d, quat)")
       ->check(CLI::IsMember(pprnet::model::rotation_output_names()));
+  cmd->add_option("--point-features", a->point_features,
+                  "train --point-features: normals (each point's surface normal as the "
+                  "network's input; docs/model.md)")
+      ->check(CLI::IsMember(pprnet::model::point_feature_names()));
   cmd->add_option("--ranks", a->ranks, "Training processes (0: one per core, at most 2)")
       ->check(CLI::Range(0, 64));
   cmd->add_option("--round-minutes", a->round_minutes,

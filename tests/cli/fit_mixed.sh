@@ -3,6 +3,7 @@
 # single-part model: the network gets the semantic branch (the backbone
 # initialised from the one-class weights), validation and test are scored
 # per class (CLASS=poseutils for each part), and the card lists each class.
+# With --point-features normals: the one-class network's input layers grow.
 #
 #   tests/cli/fit_mixed.sh PPRNET_EXE MODELS_DIR   (CTest: cli_fit_mixed)
 set -euo pipefail
@@ -14,7 +15,7 @@ fail() { echo "FAIL: $*" >&2; exit 1; }
 
 ARGS=(fit --part hex_nut --part washer --out "$T/model" --work "$T/work" --train-scenes 8
       --val-scenes 2 --test-scenes 2 --max-instances 4 --hours 0.03 --round-minutes 1 --no-icp
-      --ranks 1 --init-from "$MODELS/washer/model.ckpt")
+      --ranks 1 --init-from "$MODELS/washer/model.ckpt" --point-features normals)
 # A stop between the first round's training and its validation; the resumed
 # round trains nothing and must not measure the epoch time from that.
 set +e
@@ -27,6 +28,10 @@ grep -q "no epoch trained in this call" "$T/err" \
   || fail "the resumed round measured its epoch time from nothing: $(grep -m3 round "$T/err")"
 grep -q "where they fit" "$T/work/logs/train.log" \
   || fail "training did not start from the one-class weights: $(grep -m3 -i init "$T/work/logs/train.log")"
+grep -q "grown by 3 zero columns" "$T/work/logs/train.log" \
+  || fail "the normals did not grow the washer network's input layers: $(grep -m3 -i init "$T/work/logs/train.log")"
+"$EXE" model info --json "$T/model/model.ckpt" > "$T/info0.json" || fail "model info failed"
+grep -q '"point_features": "normals"' "$T/info0.json" || fail "the fit's model does not read normals"
 grep -q "Per class" "$T/model/README.md" || fail "card without per-class AP"
 grep -q '`hex_nut`' "$T/model/README.md" || fail "card does not name the class hex_nut"
 grep -q '`washer`' "$T/model/README.md" || fail "card does not name the class washer"

@@ -449,11 +449,11 @@ TrainReport train(const TrainOptions& o) {
     } else {
       const auto fresh = model::init_matching_weights(o.init_from, net);
       if (chief && init_features != cfg.input_feature_dims)
-        log::info(
-            "initialised from the weights of {}; its input layers (sa0, fp0) grown by {} "
-            "zero columns for the point features \"{}\"{}",
-            o.init_from, cfg.input_feature_dims - init_features, cfg.point_features,
-            fresh.empty() ? "" : fmt::format(" ({} tensors left fresh)", fresh.size()));
+        log::info("the input layers of {} (sa0, fp0) grown by {} zero columns for the point "
+                  "features \"{}\"",
+                  o.init_from, cfg.input_feature_dims - init_features, cfg.point_features);
+      if (chief && fresh.empty() && init_points == cfg.npoints)
+        log::info("initialised from the weights of {}", o.init_from);
       else if (chief && fresh.empty())
         log::info("initialised from the weights of {} (trained on {} points, now {})",
                   o.init_from, init_points, cfg.npoints);
