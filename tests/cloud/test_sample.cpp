@@ -222,15 +222,17 @@ TEST(MakeSample, NormalsAreTheWholeCloudsAtEachDrawnPoint) {
   o.num_points = 40;
   const Sample plain = make_sample_from_scene(s.depth, s.seg, s.gt, s.cam, o);
   EXPECT_TRUE(plain.normal.empty());
-  o.normals = true;
+  o.normal_neighbours = 16;
   const Sample smp = make_sample_from_scene(s.depth, s.seg, s.gt, s.cam, o);
   ASSERT_EQ(smp.normal.size(), 3 * smp.num_points());
   EXPECT_EQ(smp.xyz, plain.xyz);  // the same points, normals added
   CropOptions crop;
   crop.mode = CropOptions::Mode::Segmentation;
   const PointCloud cloud = depth_to_cloud(s.depth, s.cam, crop, &s.seg);
-  const PointSet whole = estimate_normals(cloud.points);
-  const PointSet drawn_only = estimate_normals(smp.xyz);
+  NormalOptions no;
+  no.k = 16;
+  const PointSet whole = estimate_normals(cloud.points, no);
+  const PointSet drawn_only = estimate_normals(smp.xyz, no);
   int differs_from_drawn_only = 0;
   for (size_t k = 0; k < smp.num_points(); ++k) {
     const Eigen::Map<const Vec3f> n(&smp.normal[3 * k]);
@@ -283,7 +285,7 @@ TEST_F(SampleFile, NormalsRoundTripInAVersion2FileAndPlainFilesStayVersion1) {
   o.num_points = 50;
   const std::string plain = (dir_ / "plain.pprs").string(), with = (dir_ / "with.pprs").string();
   write_sample(plain, make_sample_from_scene(s.depth, s.seg, s.gt, s.cam, o));
-  o.normals = true;
+  o.normal_neighbours = 16;
   const Sample a = make_sample_from_scene(s.depth, s.seg, s.gt, s.cam, o);
   write_sample(with, a);
   auto version = [](const std::string& p) {
@@ -369,7 +371,7 @@ TEST(Augment, NormalsTurnWithTheSceneAndStayWithTheirPoints) {
   const Scene s = make_scene();
   SampleOptions o;
   o.num_points = 80;
-  o.normals = true;
+  o.normal_neighbours = 16;
   const Sample before = make_sample_from_scene(s.depth, s.seg, s.gt, s.cam, o);
   size_t part = 0;
   while (before.instance[part] < 0) ++part;

@@ -549,6 +549,7 @@ TEST_F(InferTest, NormalsNetworkGetsTheWholeCloudsNormalOfEachDrawnPoint) {
   const Predictor plain(cfg, classes, 3);
   cfg.point_features = "normals";
   cfg.input_feature_dims = 3;
+  cfg.normal_neighbours = 12;
   const Predictor with(cfg, classes, 3);
   const auto depth = ds.read_depth(ds.scene_names()[1]);
   PredictOptions o = permissive();
@@ -559,7 +560,9 @@ TEST_F(InferTest, NormalsNetworkGetsTheWholeCloudsNormalOfEachDrawnPoint) {
   ASSERT_EQ(r.votes.centres.size(), 3 * r.points.size());
   cloud::PointCloud pc = cloud::depth_to_cloud(depth, ds.camera(), cloud::CropOptions{});
   cloud::remove_non_finite(pc);
-  const PointSet whole = cloud::estimate_normals(pc.points);
+  cloud::NormalOptions no;
+  no.k = 12;  // the network's
+  const PointSet whole = cloud::estimate_normals(pc.points, no);
   PointSet x(r.points.begin(), r.points.end()), n;
   for (const Vec3f& q : x) {
     size_t i = 0;

@@ -224,6 +224,7 @@ TEST_F(CheckpointTest, InitMatchingWeightsGrowsTheInputLayersForNormalsByZeroCol
   NetConfig nc = tiny_config(1);
   nc.point_features = "normals";
   nc.input_feature_dims = 3;
+  nc.normal_neighbours = 16;
   PPRNet with(nc);
   EXPECT_THAT(error_of([&] { load_checkpoint(path("plain.ckpt"), with); }),
               HasSubstr("input_feature_dims"));
@@ -257,6 +258,7 @@ TEST_F(CheckpointTest, InitMatchingWeightsGrowsTheInputLayersForNormalsByZeroCol
   // The config keeps the features; a network cannot drop them.
   save_checkpoint(path("with.ckpt"), with);
   EXPECT_EQ(read_checkpoint_config(path("with.ckpt")).point_features, "normals");
+  EXPECT_EQ(read_checkpoint_config(path("with.ckpt")).normal_neighbours, 16);
   PPRNet back(tiny_config(1));
   EXPECT_THAT(error_of([&] { init_matching_weights(path("with.ckpt"), back); }),
               HasSubstr("point features"));
@@ -264,6 +266,8 @@ TEST_F(CheckpointTest, InitMatchingWeightsGrowsTheInputLayersForNormalsByZeroCol
   NetConfig odd = tiny_config(1);
   odd.point_features = "normals";
   EXPECT_THAT(error_of([&] { odd.validate(); }), HasSubstr("input_feature_dims 3"));
+  odd.input_feature_dims = 3;
+  EXPECT_THAT(error_of([&] { odd.validate(); }), HasSubstr("normal_neighbours in [3, 4096]"));
   odd.point_features = "colour";
   odd.input_feature_dims = 3;
   EXPECT_THAT(error_of([&] { odd.validate(); }), HasSubstr("point_features"));

@@ -1,5 +1,6 @@
 #include "data/tiny_dataset.h"
 #include "model/model_test_util.h"
+#include "pprnet/cloud/normals.h"
 #include "pprnet/core/error.h"
 #include "pprnet/data/generate.h"
 #include "pprnet/model/checkpoint.h"
@@ -335,13 +336,14 @@ TEST_F(TrainerTest, NormalsAreAddedToGivenWeightsCachedApartAndKeptByAResume) {
   const model::NetConfig nc = model::read_checkpoint_config(last);
   EXPECT_EQ(nc.point_features, "normals");
   EXPECT_EQ(nc.input_feature_dims, 3);
+  EXPECT_EQ(nc.normal_neighbours, static_cast<int64_t>(cloud::NormalOptions{}.k));
   // Its samples carry normals, in their own cache folder.
   SampleSetOptions so = with.samples;
   so.num_points = static_cast<size_t>(nc.npoints);
-  so.normals = true;
+  so.normal_neighbours = static_cast<size_t>(nc.normal_neighbours);
   const fs::path cache = fs::path(with.cache_dir) / SampleSet::cache_key(so);
   ASSERT_TRUE(fs::is_directory(cache)) << cache;
-  EXPECT_NE(cache.string().find("-normals"), std::string::npos);
+  EXPECT_NE(cache.string().find("-normals64"), std::string::npos);
   for (const auto& f : fs::directory_iterator(cache))
     EXPECT_EQ(cloud::read_sample(f.path().string()).normal.size(), 3 * so.cache_points) << f.path();
   // The network reads them: other normals, other outputs.

@@ -25,11 +25,14 @@
 namespace pprnet::cloud {
 
 struct NormalOptions {
-  /// Neighbours per point, the point itself included (≥ 3). 16 on a
-  /// full-resolution depth cloud spans ≈ 4 × 4 pixels: a patch a few
-  /// millimetres wide at bin distance, wide enough to average the
-  /// structured-light sensor's noise, narrow beside a part.
-  size_t k = 16;
+  /// Neighbours per point, the point itself included (≥ 3). 64 on a
+  /// full-resolution depth cloud spans ≈ 8 × 8 pixels (≈ 6.5 mm at the bulk
+  /// heaps' 0.7 m): measured on the L-bracket heaps' structured-light depth
+  /// against their ideal depth, the normals of a 4 × 4 patch (k ≈ 16) are
+  /// 20.7° off (median), of 8 × 8 3.8°, of 12 × 12 1.6° — the sensor's
+  /// noise dominates small patches; 8 × 8 stays narrow beside a part's
+  /// faces (docs/model.md, "Point features").
+  size_t k = 64;
 };
 
 /// One unit normal per point (same order). Throws pprnet::Error when k < 3

@@ -62,8 +62,10 @@ Sample make_sample(const PointCloud& cloud, const Image16& segmentation,
 
   const auto idx = resample_indices(cloud.points, opts.num_points, opts.resample, opts.seed);
   const size_t N = idx.size();
-  if (opts.normals) {
-    const PointSet normals = estimate_normals(cloud.points);
+  if (opts.normal_neighbours > 0) {
+    NormalOptions no;
+    no.k = opts.normal_neighbours;
+    const PointSet normals = estimate_normals(cloud.points, no);
     s.normal.resize(N * 3);
     for (size_t k = 0; k < N; ++k)
       std::copy_n(normals[static_cast<size_t>(idx[k])].data(), 3, &s.normal[k * 3]);

@@ -62,9 +62,9 @@ struct SampleOptions {
   Resample resample = Resample::Random;       ///< how N points are chosen
   VisibilityLabel visibility = VisibilityLabel::PointRatio;
   uint64_t seed = 0;                          ///< resampling seed
-  /// Also estimate each point's normal (cloud/normals.h, default options)
-  /// on the whole cloud, before resampling: Sample::normal.
-  bool normals = false;
+  /// > 0: also estimate each point's normal (cloud/normals.h) from this
+  /// many neighbours on the whole cloud, before resampling: Sample::normal.
+  size_t normal_neighbours = 0;
 };
 
 /// Builds a labelled sample from a scene: `cloud` with its source pixels,

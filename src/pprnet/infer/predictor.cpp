@@ -223,7 +223,10 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
   // A point-features network: each point's normal on the whole cropped
   // cloud, drawn with it (the training samples' way).
   const bool normals = impl_->config.point_features == "normals";
-  const PointSet cloud_normals = normals ? cloud::estimate_normals(pc.points) : PointSet{};
+  cloud::NormalOptions normal_options;
+  if (normals) normal_options.k = static_cast<size_t>(impl_->config.normal_neighbours);
+  const PointSet cloud_normals =
+      normals ? cloud::estimate_normals(pc.points, normal_options) : PointSet{};
   PointSet net_points, net_normals;
   std::vector<uint8_t> votes;  // tiled: 1 where the sampled point lies in its tile's core
   int64_t samples = 0;

@@ -164,9 +164,9 @@ std::string config_difference(const NetConfig& a, const NetConfig& b, bool for_i
   std::string diff;
   for (auto it = ja.begin(); it != ja.end(); ++it) {
     if (it.key() == "preset" || it.key() == "bn_momentum") continue;  // not architecture
-    if (for_init &&
-        (it.key() == "num_classes" || it.key() == "npoints" || it.key() == "confidence_head" ||
-         it.key() == "input_feature_dims" || it.key() == "point_features"))
+    if (for_init && (it.key() == "num_classes" || it.key() == "npoints" ||
+                     it.key() == "confidence_head" || it.key() == "input_feature_dims" ||
+                     it.key() == "point_features" || it.key() == "normal_neighbours"))
       continue;
     if (!jb.contains(it.key()) || jb[it.key()] != it.value()) {
       if (!diff.empty()) diff += ", ";

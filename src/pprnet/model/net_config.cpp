@@ -54,6 +54,10 @@ void NetConfig::validate() const {
     PPRNET_CHECK(input_feature_dims == point_feature_dims(point_features),
                  "net config: point_features \"{}\" needs input_feature_dims {} (got {})",
                  point_features, point_feature_dims(point_features), input_feature_dims);
+  PPRNET_CHECK(point_features != "normals" || (normal_neighbours >= 3 && normal_neighbours <= 4096),
+               "net config: point_features \"normals\" needs normal_neighbours in [3, 4096] (got "
+               "{})",
+               normal_neighbours);
   PPRNET_CHECK(num_classes >= 1, "net config: num_classes must be >= 1 (got {})", num_classes);
   PPRNET_CHECK(input_scale > 0, "net config: input_scale must be > 0 (got {})", input_scale);
   PPRNET_CHECK(!sa.empty(), "net config: at least one SA level is needed");
@@ -166,7 +170,10 @@ nlohmann::json to_json(const NetConfig& c) {
   j["preset"] = c.preset;
   j["npoints"] = c.npoints;
   j["input_feature_dims"] = c.input_feature_dims;
-  if (!c.point_features.empty()) j["point_features"] = c.point_features;  // absent before
+  if (!c.point_features.empty()) {  // absent before
+    j["point_features"] = c.point_features;
+    j["normal_neighbours"] = c.normal_neighbours;
+  }
   j["num_classes"] = c.num_classes;
   j["input_scale"] = c.input_scale;
   j["sa"] = nlohmann::json::array();
@@ -208,6 +215,8 @@ NetConfig net_config_from_json(const nlohmann::json& j, const std::string& where
   c.npoints = get_field<int64_t>(j, "npoints", where);
   c.input_feature_dims = get_optional<int64_t>(j, "input_feature_dims", 0, where);
   c.point_features = get_optional<std::string>(j, "point_features", "", where);
+  if (c.point_features == "normals")
+    c.normal_neighbours = get_optional<int64_t>(j, "normal_neighbours", 16, where);
   c.num_classes = get_field<int64_t>(j, "num_classes", where);
   c.input_scale = get_optional<double>(j, "input_scale", 1000.0, where);
   if (!j.contains("sa") || !j["sa"].is_array()) fail("{}: missing list 'sa'", where);

@@ -47,6 +47,10 @@ struct NetConfig {
   /// two input layers (sa0's and fp0's first) by zero columns, so that it
   /// starts as the network it continues (init_matching_weights).
   std::string point_features;
+  /// With "normals": the neighbours each normal is estimated from
+  /// (cloud::NormalOptions::k, 64 since it was measured; a file with
+  /// normals and without the field was trained with 16).
+  int64_t normal_neighbours = 0;
   int64_t num_classes = 1;         ///< Nc; the semantic head exists only when Nc > 1
   double input_scale = 1000.0;     ///< net units per metre (1000 = mm, as the reference)
   std::vector<SALevel> sa;         ///< coarse-to-fine order of construction (fine first)

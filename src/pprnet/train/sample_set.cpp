@@ -25,10 +25,10 @@ std::string SampleSet::cache_key(const SampleSetOptions& o) {
   if (o.crop == cloud::CropKind::EmptyBin)
     crop += fmt::format("-m{:g}-k{:g}-r{}-u{:g}", o.reference_margin * 1000, o.reference_sigmas,
                         o.reference_median_radius, o.uncropped_fraction);
-  return fmt::format("pprs-v2-p{}-{}-{}-{}-s{}{}", o.cache_points,
-                     o.use_ideal_depth ? "ideal" : "noisy",
-                     o.visibility == cloud::VisibilityLabel::PointRatio ? "ratio" : "occl", crop,
-                     o.seed, o.normals ? "-normals" : "");
+  return fmt::format(
+      "pprs-v2-p{}-{}-{}-{}-s{}{}", o.cache_points, o.use_ideal_depth ? "ideal" : "noisy",
+      o.visibility == cloud::VisibilityLabel::PointRatio ? "ratio" : "occl", crop, o.seed,
+      o.normal_neighbours > 0 ? fmt::format("-normals{}", o.normal_neighbours) : "");
 }
 
 bool scene_is_uncropped(const std::string& scene, uint64_t seed, double fraction) {
@@ -178,7 +178,7 @@ void SampleSet::add_folder(const data::SileaneDataset& ds, const std::string& da
             so.num_points = opts.cache_points;
             so.visibility = opts.visibility;
             so.seed = opts.seed ^ (0x9E3779B97F4A7C15ull * (i + 1));
-            so.normals = opts.normals;
+            so.normal_neighbours = opts.normal_neighbours;
             const cloud::Sample s = cloud::make_sample(pc, seg, gt, ds.camera(), so);
             cloud::write_sample((fs::path(dir) / (name + ".pprs")).string(), s);
           }
@@ -248,7 +248,7 @@ cloud::Sample subsample_indices(const cloud::Sample& s, const std::vector<int32_
 cloud::Sample SampleSet::get(size_t i, uint64_t seed, const cloud::AugmentOptions* augment) const {
   PPRNET_CHECK(i < files_.size(), "sample index {} out of range ({} samples)", i, files_.size());
   cloud::Sample s = cloud::read_sample(files_[i]);
-  PPRNET_CHECK(!opts_.normals || !s.normal.empty(),
+  PPRNET_CHECK(opts_.normal_neighbours == 0 || !s.normal.empty(),
                "{}: the cached sample has no normals (a cache made without them)", files_[i]);
   if (opts_.tiles > 1) {
     // Points outside the window's core are context only, as at inference

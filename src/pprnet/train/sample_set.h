@@ -72,10 +72,11 @@ struct SampleSetOptions {
   /// Metres a tile's core is grown by; 0 = half the largest class diameter
   /// (10 × poseutils distance_threshold), as inference's default.
   double tile_margin = 0;
-  /// Estimate each point's normal on the whole cropped cloud before the
-  /// cache's resampling (cloud/normals.h; the network's point_features
-  /// "normals"). Part of the cache key ("…-normals").
-  bool normals = false;
+  /// > 0: estimate each point's normal from this many neighbours on the
+  /// whole cropped cloud before the cache's resampling (cloud/normals.h; the
+  /// network's point_features "normals", NetConfig::normal_neighbours).
+  /// Part of the cache key ("…-normals64").
+  size_t normal_neighbours = 0;
 };
 
 /// One dataset folder, preprocessed.

@@ -1,9 +1,11 @@
 #include "pprnet/train/trainer.h"
 
+#include "pprnet/cloud/normals.h"
 #include "pprnet/core/error.h"
 #include "pprnet/core/log.h"
 #include "pprnet/core/progress.h"
 #include "pprnet/core/stopwatch.h"
+#include "pprnet/draw/curve_plot.h"
 #include "pprnet/io/json_io.h"
 #include "pprnet/io/poseutils_io.h"
 #include "pprnet/model/checkpoint.h"
@@ -12,7 +14,6 @@
 #include "pprnet/model/net_config.h"
 #include "pprnet/model/pprnet_net.h"
 #include "pprnet/ops/ops.h"
-#include "pprnet/draw/curve_plot.h"
 
 #include <fmt/ranges.h>
 #include <torch/torch.h>
@@ -348,9 +349,10 @@ TrainReport train(const TrainOptions& o) {
                    "--point-features \"{}\": {} reads point features \"{}\"; give "
                    "--point-features {} to continue it",
                    o.point_features, from, cfg.point_features, cfg.point_features);
-    if (!o.point_features.empty()) {
+    if (!o.point_features.empty() && cfg.point_features.empty()) {
       cfg.point_features = o.point_features;
       cfg.input_feature_dims = model::point_feature_dims(o.point_features);
+      cfg.normal_neighbours = static_cast<int64_t>(cloud::NormalOptions{}.k);
     }
   }
   PPRNET_CHECK(cfg.point_features == "normals" || cfg.input_feature_dims == 0,
@@ -369,6 +371,7 @@ TrainReport train(const TrainOptions& o) {
       want.confidence_head = cfg.confidence_head;  // the run's (checked above)
       want.point_features = cfg.point_features;    // the run's (checked above)
       want.input_feature_dims = cfg.input_feature_dims;
+      want.normal_neighbours = cfg.normal_neighbours;
       if (o.num_points > 0) want.npoints = o.num_points;  // checked above too
       json a = model::to_json(want), b = model::to_json(cfg);
       a.erase("bn_momentum");  // a schedule, not the architecture
@@ -383,7 +386,8 @@ TrainReport train(const TrainOptions& o) {
   // Data.
   SampleSetOptions so = o.samples;
   so.num_points = static_cast<size_t>(cfg.npoints);
-  so.normals = cfg.point_features == "normals";
+  so.normal_neighbours =
+      cfg.point_features == "normals" ? static_cast<size_t>(cfg.normal_neighbours) : 0;
   so.cache_points = std::max(so.cache_points, so.num_points);
   so.progress = o.progress && chief;
   const std::string cache = o.cache_dir.empty() ? (run / "cache").string() : o.cache_dir;
