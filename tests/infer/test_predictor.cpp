@@ -55,12 +55,13 @@ class InferTest : public ::testing::Test {
   }
   static void TearDownTestSuite() { fs::remove_all(root_); }
 
-  static std::vector<ClassInfo> dataset_classes() {
+  /// The dataset's classes, with their meshes (ICP, pick shapes) or without.
+  static std::vector<ClassInfo> dataset_classes(bool with_meshes = true) {
     const data::SileaneDataset ds(data_);
     std::vector<ClassInfo> out;
     for (int c = 0; c < ds.num_classes(); ++c)
-      out.push_back(
-          ClassInfo::make(ds.class_names()[c], ds.poseutils(c), io::load_mesh(ds.mesh_path(c))));
+      out.push_back(ClassInfo::make(ds.class_names()[c], ds.poseutils(c),
+                                    with_meshes ? io::load_mesh(ds.mesh_path(c)) : TriangleMesh{}));
     return out;
   }
 
@@ -508,9 +509,7 @@ TEST_F(InferTest, TilesVoteOncePerCorePoint) {
 
 TEST_F(InferTest, ConfidenceHeadGivesProbabilitiesThatSelectionUses) {
   const data::SileaneDataset ds(data_);
-  std::vector<ClassInfo> classes;
-  for (int c = 0; c < ds.num_classes(); ++c)
-    classes.push_back(ClassInfo::make(ds.class_names()[c], ds.poseutils(c)));
+  const std::vector<ClassInfo> classes = dataset_classes(/*with_meshes=*/false);
   model::NetConfig cfg = model::testing::tiny_config(ds.num_classes());
   const Predictor plain(cfg, classes, 3);
   cfg.confidence_head = {8};
@@ -542,9 +541,7 @@ TEST_F(InferTest, ConfidenceHeadGivesProbabilitiesThatSelectionUses) {
 // exactly when the network reads them.
 TEST_F(InferTest, NormalsNetworkGetsTheWholeCloudsNormalOfEachDrawnPoint) {
   const data::SileaneDataset ds(data_);
-  std::vector<ClassInfo> classes;
-  for (int c = 0; c < ds.num_classes(); ++c)
-    classes.push_back(ClassInfo::make(ds.class_names()[c], ds.poseutils(c)));
+  const std::vector<ClassInfo> classes = dataset_classes(/*with_meshes=*/false);
   model::NetConfig cfg = model::testing::tiny_config(ds.num_classes());
   const Predictor plain(cfg, classes, 3);
   cfg.point_features = "normals";

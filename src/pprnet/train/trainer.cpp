@@ -336,20 +336,18 @@ TrainReport train(const TrainOptions& o) {
                  last_path);
     if (!cfg.has_confidence_head()) cfg.confidence_head = model::kConfidenceHeadWidths;
   }
-  if (!o.point_features.empty() || init) {
-    const std::string from = (o.resume && have_last) ? last_path : o.init_from;
-    if (o.resume && have_last)
-      PPRNET_CHECK(o.point_features.empty() || o.point_features == cfg.point_features,
-                   "--point-features {}: the run in {} reads \"{}\"; drop --point-features to "
-                   "continue it",
-                   o.point_features, last_path, cfg.point_features);
-    else if (init)
-      PPRNET_CHECK(o.point_features.empty() || cfg.point_features.empty() ||
-                       o.point_features == cfg.point_features,
-                   "--point-features \"{}\": {} reads point features \"{}\"; give "
-                   "--point-features {} to continue it",
-                   o.point_features, from, cfg.point_features, cfg.point_features);
-    if (!o.point_features.empty() && cfg.point_features.empty()) {
+  if (!o.point_features.empty()) {
+    if (!cfg.point_features.empty()) {  // the resumed or given network's own
+      PPRNET_CHECK(o.point_features == cfg.point_features,
+                   "--point-features {}: {} reads point features \"{}\"; drop --point-features "
+                   "to continue it",
+                   o.point_features, (o.resume && have_last) ? last_path : o.init_from,
+                   cfg.point_features);
+    } else {
+      PPRNET_CHECK(!(o.resume && have_last),
+                   "--point-features {}: the run in {} reads none; drop --point-features to "
+                   "continue it, or start a new run with --init-from",
+                   o.point_features, last_path);
       cfg.point_features = o.point_features;
       cfg.input_feature_dims = model::point_feature_dims(o.point_features);
       cfg.normal_neighbours = static_cast<int64_t>(cloud::NormalOptions{}.k);
