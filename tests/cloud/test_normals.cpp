@@ -3,6 +3,10 @@
 // input.
 #include "pprnet/cloud/normals.h"
 #include "pprnet/core/error.h"
+#include "pprnet/geometry/image.h"
+
+#include <algorithm>
+#include <cstdio>
 
 #include <gtest/gtest.h>
 
@@ -80,6 +84,106 @@ TEST(Normals, RotatingTheCloudAboutTheCameraRotatesItsNormals) {
   for (size_t i = 0; i < pts.size(); ++i) rotated[i] = R * pts[i];
   const PointSet a = estimate_normals(pts), b = estimate_normals(rotated);
   for (size_t i = 0; i < pts.size(); ++i) EXPECT_GT(b[i].dot(R * a[i]), 0.9999f) << i;
+}
+
+// A depth image of a heap-like scene: a tilted floor, a sphere cap resting
+// on it and a box 2 cm above it (depth steps at its edges), seen by the
+// Siléane camera at ≈ 1.1 m — surfaces tilted up to ≈ 75°, and edges.
+DepthImage heap_depth(const Camera& cam) {
+  DepthImage d(cam.width, cam.height, 1, 0.f);
+  const Vec3 sphere(0.0, 0.0, 1.05);
+  const double rs = 0.06;
+  for (int y = 0; y < cam.height; ++y)
+    for (int x = 0; x < cam.width; ++x) {
+      const Vec3 ray = cam.back_project(x, y, 1.0);  // z = 1
+      // Floor: the plane 0.3 x + 0.1 y + z = 1.15 (camera frame).
+      double z = 1.15 / (0.3 * ray.x() + 0.1 * ray.y() + 1.0);
+      // Sphere: nearest intersection of the ray with it.
+      const Vec3 dir = ray.normalized();
+      const double b = dir.dot(sphere), c = sphere.squaredNorm() - rs * rs, disc = b * b - c;
+      if (disc > 0) z = std::min(z, (b - std::sqrt(disc)) * dir.z());
+      const Vec3 p = ray * z;
+      if (p.x() > 0.08 && p.x() < 0.14 && p.y() > -0.05 && p.y() < 0.05) z -= 0.02;
+      d(x, y) = static_cast<float>(z);
+    }
+  return d;
+}
+
+double angle_deg(const Vec3f& a, const Vec3f& b) {
+  return std::acos(std::clamp<double>(a.dot(b), -1.0, 1.0)) * 180 / M_PI;
+}
+
+TEST(Normals, ThePixelGridAgreesWithTheTreeOnADepthImage) {
+  const Camera cam;
+  const PointCloud cloud = depth_to_cloud(heap_depth(cam), cam);
+  ASSERT_GT(cloud.size(), 100000u);
+  ASSERT_TRUE(normals_use_pixel_grid(cloud, cam));
+  std::vector<int32_t> at;
+  for (size_t i = 0; i < cloud.size(); i += 7) at.push_back(static_cast<int32_t>(i));
+  at.push_back(at[5]);  // a repeat
+  for (size_t k : {16u, 64u}) {
+    NormalOptions o;
+    o.k = k;
+    const PointSet grid = estimate_normals_at(cloud, cam, at, o);
+    const PointSet tree = estimate_normals(cloud.points, o);
+    ASSERT_EQ(grid.size(), at.size());
+    EXPECT_EQ(grid.back(), grid[5]);
+    std::vector<double> err;
+    for (size_t j = 0; j < at.size(); ++j) {
+      EXPECT_NEAR(grid[j].norm(), 1.0f, 1e-5f);
+      EXPECT_LT(grid[j].dot(cloud.points[static_cast<size_t>(at[j])]), 0.f);
+      err.push_back(angle_deg(grid[j], tree[static_cast<size_t>(at[j])]));
+    }
+    std::sort(err.begin(), err.end());
+    std::printf("grid against tree, k %zu: median %.3f°, 99th percentile %.3f°, worst %.1f°\n", k,
+                err[err.size() / 2], err[err.size() * 99 / 100], err.back());
+    EXPECT_LT(err[err.size() / 2], 0.1) << "k " << k << ": median";
+    EXPECT_LT(err[err.size() * 99 / 100], 1.0) << "k " << k << ": 99th percentile";
+  }
+}
+
+TEST(Normals, CloudsWithoutDistinctPixelsUseTheTree) {
+  const Camera cam;
+  PointCloud cloud = depth_to_cloud(heap_depth(cam), cam);
+  std::vector<int32_t> at{0, 1000, 50000, 1000};
+  const PointSet tree = estimate_normals(cloud.points);
+  auto expect_tree = [&](const PointCloud& c) {
+    ASSERT_FALSE(normals_use_pixel_grid(c, cam));
+    const PointSet n = estimate_normals_at(c, cam, at);
+    for (size_t j = 0; j < at.size(); ++j) EXPECT_EQ(n[j], tree[static_cast<size_t>(at[j])]);
+  };
+  PointCloud no_pixels = cloud;
+  no_pixels.pixel.clear();  // a PLY
+  expect_tree(no_pixels);
+  PointCloud repeated = cloud;
+  repeated.pixel[3] = repeated.pixel[4];
+  expect_tree(repeated);
+  PointCloud other_camera = cloud;
+  Camera small = cam;
+  small.width = 100;  // the pixels lie outside its image
+  ASSERT_FALSE(normals_use_pixel_grid(other_camera, small));
+  EXPECT_THROW(estimate_normals_at(cloud, cam, {static_cast<int32_t>(cloud.size())}), Error);
+  EXPECT_THROW(estimate_normals_at(cloud, cam, {-1}), Error);
+  cloud.points[9].x() = std::numeric_limits<float>::infinity();
+  EXPECT_THROW(estimate_normals_at(cloud, cam, {0}), Error);
+}
+
+TEST(Normals, ThePixelGridGivesAPlanesNormal) {
+  // A tilted plane filling the image: every grid normal is the plane's.
+  const Camera cam;
+  DepthImage d(cam.width, cam.height, 1, 0.f);
+  const Vec3 nrm = Vec3(0.4, -0.5, -1).normalized();  // towards the camera
+  for (int y = 0; y < cam.height; ++y)
+    for (int x = 0; x < cam.width; ++x) {
+      const Vec3 ray = cam.back_project(x, y, 1.0);
+      d(x, y) = static_cast<float>(-1.0 / nrm.dot(ray));  // n · p = −1
+    }
+  const PointCloud cloud = depth_to_cloud(d, cam);
+  std::vector<int32_t> at;
+  for (size_t i = 0; i < cloud.size(); i += 97) at.push_back(static_cast<int32_t>(i));
+  const PointSet n = estimate_normals_at(cloud, cam, at);
+  for (size_t j = 0; j < at.size(); ++j)
+    ASSERT_GT(n[j].dot(nrm.cast<float>()), 0.9999f) << "point " << at[j];
 }
 
 TEST(Normals, DegenerateCloudsFaceTheCamera) {

@@ -231,7 +231,9 @@ TEST(MakeSample, NormalsAreTheWholeCloudsAtEachDrawnPoint) {
   const PointCloud cloud = depth_to_cloud(s.depth, s.cam, crop, &s.seg);
   NormalOptions no;
   no.k = 16;
-  const PointSet whole = estimate_normals(cloud.points, no);
+  std::vector<int32_t> every(cloud.size());
+  for (size_t i = 0; i < every.size(); ++i) every[i] = static_cast<int32_t>(i);
+  const PointSet whole = estimate_normals_at(cloud, s.cam, every, no);
   const PointSet drawn_only = estimate_normals(smp.xyz, no);
   int differs_from_drawn_only = 0;
   for (size_t k = 0; k < smp.num_points(); ++k) {

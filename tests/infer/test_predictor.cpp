@@ -559,7 +559,9 @@ TEST_F(InferTest, NormalsNetworkGetsTheWholeCloudsNormalOfEachDrawnPoint) {
   cloud::remove_non_finite(pc);
   cloud::NormalOptions no;
   no.k = 12;  // the network's
-  const PointSet whole = cloud::estimate_normals(pc.points, no);
+  std::vector<int32_t> every(pc.size());
+  for (size_t i = 0; i < every.size(); ++i) every[i] = static_cast<int32_t>(i);
+  const PointSet whole = cloud::estimate_normals_at(pc, ds.camera(), every, no);
   PointSet x(r.points.begin(), r.points.end()), n;
   for (const Vec3f& q : x) {
     size_t i = 0;

@@ -31,58 +31,133 @@ Vec3f towards_camera(const Vec3f& p) {
   return n > 0 ? Vec3f(-p / n) : Vec3f(0, 0, -1);
 }
 
-}  // namespace
+// The normal at p of its neighbours points[idx[0..m)] (see the header).
+Vec3f pca_normal(const PointSet& points, const Vec3f& p, const uint32_t* idx, size_t m) {
+  // Covariance about the neighbours' mean, relative to p (precision:
+  // millimetre patches at a metre from the camera).
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (size_t j = 0; j < m; ++j) mean += (points[idx[j]] - p).cast<double>();
+  mean /= static_cast<double>(std::max<size_t>(m, 1));
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (size_t j = 0; j < m; ++j) {
+    const Eigen::Vector3d d = (points[idx[j]] - p).cast<double>() - mean;
+    cov += d * d.transpose();
+  }
+  Vec3f nrm = towards_camera(p);
+  if (m >= 3 && cov.trace() > 0) {
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+    es.computeDirect(cov);
+    const Eigen::Vector3d e = es.eigenvectors().col(0);  // smallest eigenvalue
+    if (e.allFinite() && e.norm() > 0) {
+      Vec3f v = e.normalized().cast<float>();
+      if (v.dot(p) > 0) v = -v;
+      nrm = v;
+    }
+  }
+  return nrm;
+}
 
-PointSet estimate_normals(const PointSet& points, const NormalOptions& opts) {
+void check_input(const PointSet& points, const NormalOptions& opts) {
   PPRNET_CHECK(opts.k >= 3, "normal estimation: k must be at least 3 neighbours, got {}", opts.k);
   PPRNET_CHECK(points.size() < (size_t{1} << 31), "normal estimation: too many points ({})",
                points.size());
   for (size_t i = 0; i < points.size(); ++i)
     PPRNET_CHECK(points[i].allFinite(),
                  "normal estimation: point {} is not finite (remove non-finite points first)", i);
-  PointSet normals(points.size());
+}
+
+// Normals at the query points `at` by the k-d tree over all points.
+PointSet tree_normals(const PointSet& points, const std::vector<int32_t>& at, size_t k_wanted) {
+  PointSet normals(at.size());
   if (points.size() < 3) {
-    for (size_t i = 0; i < points.size(); ++i) normals[i] = towards_camera(points[i]);
+    for (size_t j = 0; j < at.size(); ++j) normals[j] = towards_camera(points[at[j]]);
     return normals;
   }
   const Adaptor adaptor{points};
   Tree tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(10));
   tree.buildIndex();
-  const size_t k = std::min(opts.k, points.size());
-  const int64_t n = static_cast<int64_t>(points.size());
+  const size_t k = std::min(k_wanted, points.size());
+  const int64_t n = static_cast<int64_t>(at.size());
 #pragma omp parallel
   {
     std::vector<uint32_t> idx(k);
     std::vector<float> d2(k);
 #pragma omp for schedule(static, 512)
-    for (int64_t i = 0; i < n; ++i) {
-      const Vec3f& p = points[static_cast<size_t>(i)];
+    for (int64_t j = 0; j < n; ++j) {
+      const Vec3f& p = points[static_cast<size_t>(at[static_cast<size_t>(j)])];
       nanoflann::KNNResultSet<float, uint32_t> rs(k);
       rs.init(idx.data(), d2.data());
       tree.findNeighbors(rs, p.data(), nanoflann::SearchParams());
-      const size_t m = rs.size();
-      // Covariance about the neighbours' mean, relative to p (precision:
-      // millimetre patches at a metre from the camera).
-      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-      for (size_t j = 0; j < m; ++j) mean += (points[idx[j]] - p).cast<double>();
-      mean /= static_cast<double>(m);
-      Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-      for (size_t j = 0; j < m; ++j) {
-        const Eigen::Vector3d d = (points[idx[j]] - p).cast<double>() - mean;
-        cov += d * d.transpose();
-      }
-      Vec3f nrm = towards_camera(p);
-      if (m >= 3 && cov.trace() > 0) {
-        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
-        es.computeDirect(cov);
-        const Eigen::Vector3d e = es.eigenvectors().col(0);  // smallest eigenvalue
-        if (e.allFinite() && e.norm() > 0) {
-          Vec3f v = e.normalized().cast<float>();
-          if (v.dot(p) > 0) v = -v;
-          nrm = v;
+      normals[static_cast<size_t>(j)] = pca_normal(points, p, idx.data(), rs.size());
+    }
+  }
+  return normals;
+}
+
+}  // namespace
+
+PointSet estimate_normals(const PointSet& points, const NormalOptions& opts) {
+  check_input(points, opts);
+  std::vector<int32_t> all(points.size());
+  for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<int32_t>(i);
+  return tree_normals(points, all, opts.k);
+}
+
+bool normals_use_pixel_grid(const PointCloud& cloud, const Camera& camera) {
+  if (cloud.empty() || cloud.pixel.size() != cloud.points.size()) return false;
+  const int64_t np = static_cast<int64_t>(camera.width) * camera.height;
+  if (camera.width <= 0 || camera.height <= 0) return false;
+  std::vector<uint8_t> seen(static_cast<size_t>(np), 0);
+  for (int32_t px : cloud.pixel) {
+    if (px < 0 || px >= np || seen[static_cast<size_t>(px)]) return false;
+    seen[static_cast<size_t>(px)] = 1;
+  }
+  return true;
+}
+
+PointSet estimate_normals_at(const PointCloud& cloud, const Camera& camera,
+                             const std::vector<int32_t>& at, const NormalOptions& opts) {
+  const PointSet& points = cloud.points;
+  check_input(points, opts);
+  for (size_t j = 0; j < at.size(); ++j)
+    PPRNET_CHECK(at[j] >= 0 && static_cast<size_t>(at[j]) < points.size(),
+                 "normal estimation: index {} (entry {}) is outside the cloud of {} points", at[j],
+                 j, points.size());
+  if (!normals_use_pixel_grid(cloud, camera)) return tree_normals(points, at, opts.k);
+
+  const int W = camera.width, H = camera.height;
+  std::vector<int32_t> grid(static_cast<size_t>(W) * H, -1);
+  for (size_t i = 0; i < points.size(); ++i) grid[static_cast<size_t>(cloud.pixel[i])] = static_cast<int32_t>(i);
+  const int r = static_cast<int>(std::ceil(0.75 * std::sqrt(static_cast<double>(opts.k))));
+  const size_t k = opts.k;
+  const size_t window = static_cast<size_t>(2 * r + 1) * (2 * r + 1);
+  PointSet normals(at.size());
+  const int64_t n = static_cast<int64_t>(at.size());
+#pragma omp parallel
+  {
+    std::vector<std::pair<float, uint32_t>> cand;
+    cand.reserve(window);
+    std::vector<uint32_t> idx;
+    idx.reserve(window);
+#pragma omp for schedule(static, 256)
+    for (int64_t j = 0; j < n; ++j) {
+      const size_t i = static_cast<size_t>(at[static_cast<size_t>(j)]);
+      const Vec3f& p = points[i];
+      const int u = cloud.pixel[i] % W, v = cloud.pixel[i] / W;
+      cand.clear();
+      for (int y = std::max(0, v - r); y <= std::min(H - 1, v + r); ++y)
+        for (int x = std::max(0, u - r); x <= std::min(W - 1, u + r); ++x) {
+          const int32_t q = grid[static_cast<size_t>(y) * W + x];
+          if (q >= 0) cand.emplace_back((points[static_cast<size_t>(q)] - p).squaredNorm(),
+                                        static_cast<uint32_t>(q));
         }
-      }
-      normals[static_cast<size_t>(i)] = nrm;
+      if (cand.size() > k)
+        std::nth_element(cand.begin(), cand.begin() + static_cast<std::ptrdiff_t>(k) - 1,
+                         cand.end());
+      const size_t m = std::min(k, cand.size());
+      idx.resize(m);
+      for (size_t c = 0; c < m; ++c) idx[c] = cand[c].second;
+      normals[static_cast<size_t>(j)] = pca_normal(points, p, idx.data(), m);
     }
   }
   return normals;

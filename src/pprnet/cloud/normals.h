@@ -16,9 +16,31 @@
 // frame's origin: n · p ≤ 0), unit length. A point with fewer than three
 // neighbours in the cloud, or whose neighbours are all one point, gets the
 // direction towards the camera (−p / |p|; (0, 0, −1) at the origin).
+//
+// Two ways to find the neighbours, one result: `estimate_normals` searches
+// a k-d tree of the whole cloud; `estimate_normals_at` — what training and
+// inference call — uses the depth image's pixel grid where the cloud came
+// from one (every point knows its pixel): the k nearest (in 3-D) of the
+// points whose pixels lie in a square window around the point's pixel. The
+// window (side 2r + 1, r = ⌈0.75 √k⌉: 13 × 13 pixels for k 64) holds the
+// 3-D k nearest neighbours of a surface tilted up to ≈ 60° from the view,
+// so the two agree (test Normals.ThePixelGridAgreesWithTheTreeOnADepthImage:
+// 99 % of the normals within 0.03° of the tree's, the rest at part edges
+// and silhouettes) while the window costs a fixed (2r + 1)² distance
+// tests and a selection per point instead of a tree search — 3–4× less
+// (bench/cloud_bench.cpp; docs/model.md, "Point features"). Clouds without pixels (a PLY, a
+// tiled window's gather) fall back to the tree, so a model trained on
+// depth images meets the same normals on a point-cloud input. Both compute
+// normals only where asked: training keeps 8192 points of a crop ten times
+// larger, inference draws its passes' points.
 #pragma once
 
+#include "pprnet/cloud/point_cloud.h"
+#include "pprnet/geometry/camera.h"
 #include "pprnet/geometry/types.h"
+
+#include <cstdint>
+#include <vector>
 
 #include <cstddef>
 
@@ -38,5 +60,16 @@ struct NormalOptions {
 /// One unit normal per point (same order). Throws pprnet::Error when k < 3
 /// or a point is not finite (remove them first: cloud::remove_non_finite).
 PointSet estimate_normals(const PointSet& points, const NormalOptions& opts = {});
+
+/// The normals of the points cloud.points[at[j]] (same order as `at`;
+/// repeats allowed), each estimated among the whole cloud's points: by the
+/// pixel grid when every point has a distinct pixel of `camera`'s image,
+/// else by the k-d tree (as estimate_normals). Throws pprnet::Error when
+/// k < 3, a point is not finite or an index is out of range.
+PointSet estimate_normals_at(const PointCloud& cloud, const Camera& camera,
+                             const std::vector<int32_t>& at, const NormalOptions& opts = {});
+
+/// Whether estimate_normals_at would use the pixel grid for this cloud.
+bool normals_use_pixel_grid(const PointCloud& cloud, const Camera& camera);
 
 }  // namespace pprnet::cloud

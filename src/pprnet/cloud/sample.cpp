@@ -65,10 +65,10 @@ Sample make_sample(const PointCloud& cloud, const Image16& segmentation,
   if (opts.normal_neighbours > 0) {
     NormalOptions no;
     no.k = opts.normal_neighbours;
-    const PointSet normals = estimate_normals(cloud.points, no);
+    // Estimated among the whole cloud's points, only at the drawn ones.
+    const PointSet normals = estimate_normals_at(cloud, cam, idx, no);
     s.normal.resize(N * 3);
-    for (size_t k = 0; k < N; ++k)
-      std::copy_n(normals[static_cast<size_t>(idx[k])].data(), 3, &s.normal[k * 3]);
+    for (size_t k = 0; k < N; ++k) std::copy_n(normals[k].data(), 3, &s.normal[k * 3]);
   }
   s.xyz.resize(N);
   s.instance.resize(N);

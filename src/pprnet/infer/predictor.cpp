@@ -220,29 +220,22 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
   // network_passes samples of n points (seeds seed, seed + 1, ...), one batch;
   // with tiles, one sample per tile and pass, drawn from the tile's window.
   const int64_t passes = options.network_passes;
-  // A point-features network: each point's normal on the whole cropped
-  // cloud, drawn with it (the training samples' way).
+  // A point-features network: each drawn point's normal, estimated among
+  // the whole cropped cloud's points (the training samples' way; the pixel
+  // grid for a depth image, cloud/normals.h), once per distinct point.
   const bool normals = impl_->config.point_features == "normals";
-  cloud::NormalOptions normal_options;
-  if (normals) normal_options.k = static_cast<size_t>(impl_->config.normal_neighbours);
-  const PointSet cloud_normals =
-      normals ? cloud::estimate_normals(pc.points, normal_options) : PointSet{};
-  PointSet net_points, net_normals;
+  // drawn[k]: the cloud index of the network's k-th point (all samples).
+  std::vector<int32_t> drawn;
   std::vector<uint8_t> votes;  // tiled: 1 where the sampled point lies in its tile's core
   int64_t samples = 0;
   if (!pc.empty()) {
     if (options.tiles == 1) {
-      net_points.reserve(static_cast<size_t>(passes * n));
+      drawn.reserve(static_cast<size_t>(passes * n));
       for (int64_t k = 0; k < passes; ++k) {
         const auto idx =
             cloud::resample_indices(pc.points, static_cast<size_t>(n), cloud::Resample::Random,
                                     options.seed + static_cast<uint64_t>(k));
-        const PointSet s = cloud::gather(pc.points, idx);
-        net_points.insert(net_points.end(), s.begin(), s.end());
-        if (normals) {
-          const PointSet sn = cloud::gather(cloud_normals, idx);
-          net_normals.insert(net_normals.end(), sn.begin(), sn.end());
-        }
+        drawn.insert(drawn.end(), idx.begin(), idx.end());
       }
       samples = passes;
     } else {
@@ -251,27 +244,34 @@ PredictResult Predictor::predict_cloud(cloud::PointCloud pc, const Camera& camer
         for (const auto& c : impl_->classes) margin = std::max(margin, 0.5 * c.diameter);
       const auto tiles = cloud::make_tiles(pc.points, options.tiles, margin);
       std::vector<PointSet> window_points;  // each window's points, gathered once for every pass
-      std::vector<PointSet> window_normals;
-      for (const auto& tile : tiles) {
-        window_points.push_back(cloud::gather(pc.points, tile.window));
-        if (normals) window_normals.push_back(cloud::gather(cloud_normals, tile.window));
-      }
+      for (const auto& tile : tiles) window_points.push_back(cloud::gather(pc.points, tile.window));
       for (int64_t k = 0; k < passes; ++k)
         for (size_t t = 0; t < tiles.size(); ++t) {
           const auto& tile = tiles[t];
-          const PointSet& wp = window_points[t];
           const auto idx = cloud::resample_indices(
-              wp, static_cast<size_t>(n), cloud::Resample::Random,
+              window_points[t], static_cast<size_t>(n), cloud::Resample::Random,
               options.seed + static_cast<uint64_t>(k * static_cast<int64_t>(tiles.size()) +
                                                    static_cast<int64_t>(t)));
           for (int32_t i : idx) {
-            net_points.push_back(wp[static_cast<size_t>(i)]);
-            if (normals) net_normals.push_back(window_normals[t][static_cast<size_t>(i)]);
+            drawn.push_back(static_cast<int32_t>(tile.window[static_cast<size_t>(i)]));
             votes.push_back(tile.in_core[static_cast<size_t>(i)]);
           }
           ++samples;
         }
     }
+  }
+  const PointSet net_points = cloud::gather(pc.points, drawn);
+  PointSet net_normals;
+  if (normals && !drawn.empty()) {
+    std::vector<int32_t> distinct = drawn;
+    std::sort(distinct.begin(), distinct.end());
+    distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
+    cloud::NormalOptions normal_options;
+    normal_options.k = static_cast<size_t>(impl_->config.normal_neighbours);
+    const PointSet found = cloud::estimate_normals_at(pc, camera, distinct, normal_options);
+    PointSet by_point(pc.size());
+    for (size_t j = 0; j < distinct.size(); ++j) by_point[static_cast<size_t>(distinct[j])] = found[j];
+    net_normals = cloud::gather(by_point, drawn);
   }
   const double pre_ms = t0.ms();
 
