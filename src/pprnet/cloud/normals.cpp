@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 namespace pprnet::cloud {
@@ -33,16 +34,24 @@ Vec3f towards_camera(const Vec3f& p) {
 
 // The normal at p of its neighbours points[idx[0..m)] (see the header).
 Vec3f pca_normal(const PointSet& points, const Vec3f& p, const uint32_t* idx, size_t m) {
-  // Covariance about the neighbours' mean, relative to p (precision:
-  // millimetre patches at a metre from the camera).
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (size_t j = 0; j < m; ++j) mean += (points[idx[j]] - p).cast<double>();
-  mean /= static_cast<double>(std::max<size_t>(m, 1));
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  // Covariance about the neighbours' mean, from one pass of sums relative
+  // to p (millimetre patches at a metre from the camera: the offsets keep
+  // their precision; double sums).
+  double s[3] = {0, 0, 0}, ss[6] = {0, 0, 0, 0, 0, 0};
   for (size_t j = 0; j < m; ++j) {
-    const Eigen::Vector3d d = (points[idx[j]] - p).cast<double>() - mean;
-    cov += d * d.transpose();
+    const Vec3f d = points[idx[j]] - p;
+    const double x = d.x(), y = d.y(), z = d.z();
+    s[0] += x, s[1] += y, s[2] += z;
+    ss[0] += x * x, ss[1] += x * y, ss[2] += x * z, ss[3] += y * y, ss[4] += y * z, ss[5] += z * z;
   }
+  const double inv = 1.0 / static_cast<double>(std::max<size_t>(m, 1));
+  Eigen::Matrix3d cov;
+  cov(0, 0) = ss[0] - s[0] * s[0] * inv;
+  cov(0, 1) = cov(1, 0) = ss[1] - s[0] * s[1] * inv;
+  cov(0, 2) = cov(2, 0) = ss[2] - s[0] * s[2] * inv;
+  cov(1, 1) = ss[3] - s[1] * s[1] * inv;
+  cov(1, 2) = cov(2, 1) = ss[4] - s[1] * s[2] * inv;
+  cov(2, 2) = ss[5] - s[2] * s[2] * inv;
   Vec3f nrm = towards_camera(p);
   if (m >= 3 && cov.trace() > 0) {
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
@@ -129,8 +138,16 @@ PointSet estimate_normals_at(const PointCloud& cloud, const Camera& camera,
   std::vector<int32_t> grid(static_cast<size_t>(W) * H, -1);
   for (size_t i = 0; i < points.size(); ++i) grid[static_cast<size_t>(cloud.pixel[i])] = static_cast<int32_t>(i);
   const int r = static_cast<int>(std::ceil(0.75 * std::sqrt(static_cast<double>(opts.k))));
+  // The inner window (side 2 ri + 1 ≥ √k) first: its k nearest bound the
+  // distance of any outer point that can still be among the k nearest, so
+  // the outer ring adds only those nearer (the k nearest of the whole
+  // window, as a selection over it would give, ties aside).
+  const int ri = std::min(r, static_cast<int>(std::ceil(0.5 * std::sqrt(static_cast<double>(opts.k)))));
   const size_t k = opts.k;
   const size_t window = static_cast<size_t>(2 * r + 1) * (2 * r + 1);
+  // Each pixel's point, row-major (the distance tests read rows of it).
+  std::vector<Vec3f> xyz(static_cast<size_t>(W) * H, Vec3f::Zero());
+  for (size_t i = 0; i < points.size(); ++i) xyz[static_cast<size_t>(cloud.pixel[i])] = points[i];
   PointSet normals(at.size());
   const int64_t n = static_cast<int64_t>(at.size());
 #pragma omp parallel
@@ -145,12 +162,33 @@ PointSet estimate_normals_at(const PointCloud& cloud, const Camera& camera,
       const Vec3f& p = points[i];
       const int u = cloud.pixel[i] % W, v = cloud.pixel[i] / W;
       cand.clear();
-      for (int y = std::max(0, v - r); y <= std::min(H - 1, v + r); ++y)
-        for (int x = std::max(0, u - r); x <= std::min(W - 1, u + r); ++x) {
-          const int32_t q = grid[static_cast<size_t>(y) * W + x];
-          if (q >= 0) cand.emplace_back((points[static_cast<size_t>(q)] - p).squaredNorm(),
-                                        static_cast<uint32_t>(q));
+      // Pixels x0..x1 of row y, nearer than sqrt(limit).
+      auto scan = [&](int y, int x0, int x1, float limit) {
+        const size_t row = static_cast<size_t>(y) * W;
+        for (int x = std::max(0, x0); x <= std::min(W - 1, x1); ++x) {
+          const int32_t q = grid[row + x];
+          if (q < 0) continue;
+          const float d2 = (xyz[row + x] - p).squaredNorm();
+          if (d2 < limit) cand.emplace_back(d2, static_cast<uint32_t>(q));
         }
+      };
+      const float inf = std::numeric_limits<float>::infinity();
+      for (int y = std::max(0, v - ri); y <= std::min(H - 1, v + ri); ++y) scan(y, u - ri, u + ri, inf);
+      float tau = inf;
+      if (cand.size() >= k) {
+        std::nth_element(cand.begin(), cand.begin() + static_cast<std::ptrdiff_t>(k) - 1,
+                         cand.end());
+        tau = cand[k - 1].first;
+        cand.resize(k);
+      }
+      for (int y = std::max(0, v - r); y <= std::min(H - 1, v + r); ++y) {
+        if (y < v - ri || y > v + ri) {
+          scan(y, u - r, u + r, tau);
+        } else {
+          scan(y, u - r, u - ri - 1, tau);
+          scan(y, u + ri + 1, u + r, tau);
+        }
+      }
       if (cand.size() > k)
         std::nth_element(cand.begin(), cand.begin() + static_cast<std::ptrdiff_t>(k) - 1,
                          cand.end());

@@ -150,7 +150,7 @@ struct Reader {
     PPRNET_CHECK(pos + n * sizeof(T) <= buf.size(), "{}: truncated sample file (at byte {})",
                  path, pos);
     v.resize(n);
-    std::memcpy(v.data(), buf.data() + pos, n * sizeof(T));
+    std::memcpy(static_cast<void*>(v.data()), buf.data() + pos, n * sizeof(T));
     pos += n * sizeof(T);
   }
 };
