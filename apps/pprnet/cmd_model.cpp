@@ -53,13 +53,23 @@ void setup(CLI::App& root) {
     for (const auto& c : d["classes"]) names += (names.empty() ? "" : ", ") + c.dump();
     const bool confidence = d["config"].contains("confidence_head") &&
                             !d["config"]["confidence_head"].empty();
-    std::printf("%s: %.1f MB, preset %s, rotation output %s%s, %lld points, %lld parameters, "
+    // A point-features network reads more than xyz: say what, and how the
+    // normals are estimated (their neighbour count), so a user knows.
+    std::string features;
+    const std::string pf = d["config"].value("point_features", std::string());
+    if (!pf.empty()) {
+      features = ", point features " + pf;
+      if (pf == "normals" && d["config"].contains("normal_neighbours"))
+        features += " (" + std::to_string(d["config"]["normal_neighbours"].get<int64_t>()) +
+                    " neighbours)";
+    }
+    std::printf("%s: %.1f MB, preset %s, rotation output %s%s%s, %lld points, %lld parameters, "
                 "step %lld, %s\n"
                 "classes (%zu): %s\n",
                 path->c_str(), d["bytes"].get<double>() / 1e6,
                 d["config"].value("preset", std::string("?")).c_str(),
                 d["config"].value("rotation_output", std::string("euler")).c_str(),
-                confidence ? ", confidence head" : "",
+                confidence ? ", confidence head" : "", features.c_str(),
                 static_cast<long long>(d["config"].value("npoints", 0)),
                 static_cast<long long>(d["parameters"].get<int64_t>()),
                 static_cast<long long>(d["step"].get<int64_t>()),

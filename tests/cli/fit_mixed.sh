@@ -54,4 +54,7 @@ grep -q '"class_name"' "$T"/pred/*.json \
 grep -q '"optimizer": false' "$T/info.json" || fail "model.ckpt still carries the optimiser state"
 "$EXE" model info --json "$T/work/best-ap.ckpt" | grep -q '"optimizer": true' \
   || fail "the work folder lost its resumable checkpoint"
+# Its one-line description says what the network reads besides xyz.
+"$EXE" model info "$T/model/model.ckpt" | grep -q "point features normals (64 neighbours)" \
+  || fail "model info does not name the point features: $("$EXE" model info "$T/model/model.ckpt")"
 echo "fit_mixed: ok"
