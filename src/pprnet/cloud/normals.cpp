@@ -136,13 +136,15 @@ PointSet estimate_normals_at(const PointCloud& cloud, const Camera& camera,
 
   const int W = camera.width, H = camera.height;
   std::vector<int32_t> grid(static_cast<size_t>(W) * H, -1);
-  for (size_t i = 0; i < points.size(); ++i) grid[static_cast<size_t>(cloud.pixel[i])] = static_cast<int32_t>(i);
+  for (size_t i = 0; i < points.size(); ++i)
+    grid[static_cast<size_t>(cloud.pixel[i])] = static_cast<int32_t>(i);
   const int r = static_cast<int>(std::ceil(0.75 * std::sqrt(static_cast<double>(opts.k))));
   // The inner window (side 2 ri + 1 ≥ √k) first: its k nearest bound the
   // distance of any outer point that can still be among the k nearest, so
   // the outer ring adds only those nearer (the k nearest of the whole
   // window, as a selection over it would give, ties aside).
-  const int ri = std::min(r, static_cast<int>(std::ceil(0.5 * std::sqrt(static_cast<double>(opts.k)))));
+  const int ri =
+      std::min(r, static_cast<int>(std::ceil(0.5 * std::sqrt(static_cast<double>(opts.k)))));
   const size_t k = opts.k;
   const size_t window = static_cast<size_t>(2 * r + 1) * (2 * r + 1);
   // Each pixel's point, row-major (the distance tests read rows of it).
@@ -173,7 +175,8 @@ PointSet estimate_normals_at(const PointCloud& cloud, const Camera& camera,
         }
       };
       const float inf = std::numeric_limits<float>::infinity();
-      for (int y = std::max(0, v - ri); y <= std::min(H - 1, v + ri); ++y) scan(y, u - ri, u + ri, inf);
+      for (int y = std::max(0, v - ri); y <= std::min(H - 1, v + ri); ++y)
+        scan(y, u - ri, u + ri, inf);
       float tau = inf;
       if (cand.size() >= k) {
         std::nth_element(cand.begin(), cand.begin() + static_cast<std::ptrdiff_t>(k) - 1,

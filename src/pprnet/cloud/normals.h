@@ -26,10 +26,11 @@
 // 3-D k nearest neighbours of a surface tilted up to ≈ 60° from the view,
 // so the two agree (test Normals.ThePixelGridAgreesWithTheTreeOnADepthImage:
 // 99 % of the normals within 0.03° of the tree's, the rest at part edges
-// and silhouettes) while the window costs a fixed (2r + 1)² distance
-// tests and a selection per point instead of a tree search — 3–4× less
-// (bench/cloud_bench.cpp; docs/model.md, "Point features"). Clouds without pixels (a PLY, a
-// tiled window's gather) fall back to the tree, so a model trained on
+// and silhouettes) while the window costs at most (2r + 1)² distance
+// tests and a selection per point instead of a tree search — 4× less for
+// every point of an image, 6× for a training sample's 8192
+// (bench/cloud_bench.cpp; docs/model.md, "Point features"). Clouds
+// without pixels (a PLY) fall back to the tree, so a model trained on
 // depth images meets the same normals on a point-cloud input. Both compute
 // normals only where asked: training keeps 8192 points of a crop ten times
 // larger, inference draws its passes' points.
@@ -39,10 +40,9 @@
 #include "pprnet/geometry/camera.h"
 #include "pprnet/geometry/types.h"
 
+#include <cstddef>
 #include <cstdint>
 #include <vector>
-
-#include <cstddef>
 
 namespace pprnet::cloud {
 
