@@ -8,6 +8,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <numeric>
 #include <random>
 
 namespace pprnet::cloud {
@@ -232,7 +233,7 @@ TEST(MakeSample, NormalsAreTheWholeCloudsAtEachDrawnPoint) {
   NormalOptions no;
   no.k = 16;
   std::vector<int32_t> every(cloud.size());
-  for (size_t i = 0; i < every.size(); ++i) every[i] = static_cast<int32_t>(i);
+  std::iota(every.begin(), every.end(), 0);
   const PointSet whole = estimate_normals_at(cloud, s.cam, every, no);
   const PointSet drawn_only = estimate_normals(smp.xyz, no);
   int differs_from_drawn_only = 0;

@@ -21,6 +21,7 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <numeric>
 #include <random>
 #include <set>
 #include <tuple>
@@ -560,7 +561,7 @@ TEST_F(InferTest, NormalsNetworkGetsTheWholeCloudsNormalOfEachDrawnPoint) {
   cloud::NormalOptions no;
   no.k = 12;  // the network's
   std::vector<int32_t> every(pc.size());
-  for (size_t i = 0; i < every.size(); ++i) every[i] = static_cast<int32_t>(i);
+  std::iota(every.begin(), every.end(), 0);
   const PointSet whole = cloud::estimate_normals_at(pc, ds.camera(), every, no);
   PointSet x(r.points.begin(), r.points.end()), n;
   for (const Vec3f& q : x) {

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numeric>
 #include <vector>
 
 namespace pprnet::cloud {
@@ -108,20 +109,32 @@ PointSet tree_normals(const PointSet& points, const std::vector<int32_t>& at, si
 PointSet estimate_normals(const PointSet& points, const NormalOptions& opts) {
   check_input(points, opts);
   std::vector<int32_t> all(points.size());
-  for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<int32_t>(i);
+  std::iota(all.begin(), all.end(), 0);
   return tree_normals(points, all, opts.k);
 }
 
-bool normals_use_pixel_grid(const PointCloud& cloud, const Camera& camera) {
-  if (cloud.empty() || cloud.pixel.size() != cloud.points.size()) return false;
+namespace {
+
+// Each pixel's point index (-1: none), row-major; empty when the cloud does
+// not come from `camera`'s image (no pixels, one outside it, or a repeat).
+std::vector<int32_t> pixel_grid(const PointCloud& cloud, const Camera& camera) {
+  if (cloud.empty() || cloud.pixel.size() != cloud.points.size() || camera.width <= 0 ||
+      camera.height <= 0)
+    return {};
   const int64_t np = static_cast<int64_t>(camera.width) * camera.height;
-  if (camera.width <= 0 || camera.height <= 0) return false;
-  std::vector<uint8_t> seen(static_cast<size_t>(np), 0);
-  for (int32_t px : cloud.pixel) {
-    if (px < 0 || px >= np || seen[static_cast<size_t>(px)]) return false;
-    seen[static_cast<size_t>(px)] = 1;
+  std::vector<int32_t> grid(static_cast<size_t>(np), -1);
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    const int32_t px = cloud.pixel[i];
+    if (px < 0 || px >= np || grid[static_cast<size_t>(px)] >= 0) return {};
+    grid[static_cast<size_t>(px)] = static_cast<int32_t>(i);
   }
-  return true;
+  return grid;
+}
+
+}  // namespace
+
+bool normals_use_pixel_grid(const PointCloud& cloud, const Camera& camera) {
+  return !pixel_grid(cloud, camera).empty();
 }
 
 PointSet estimate_normals_at(const PointCloud& cloud, const Camera& camera,
@@ -132,12 +145,10 @@ PointSet estimate_normals_at(const PointCloud& cloud, const Camera& camera,
     PPRNET_CHECK(at[j] >= 0 && static_cast<size_t>(at[j]) < points.size(),
                  "normal estimation: index {} (entry {}) is outside the cloud of {} points", at[j],
                  j, points.size());
-  if (!normals_use_pixel_grid(cloud, camera)) return tree_normals(points, at, opts.k);
+  const std::vector<int32_t> grid = pixel_grid(cloud, camera);
+  if (grid.empty()) return tree_normals(points, at, opts.k);
 
   const int W = camera.width, H = camera.height;
-  std::vector<int32_t> grid(static_cast<size_t>(W) * H, -1);
-  for (size_t i = 0; i < points.size(); ++i)
-    grid[static_cast<size_t>(cloud.pixel[i])] = static_cast<int32_t>(i);
   const int r = static_cast<int>(std::ceil(0.75 * std::sqrt(static_cast<double>(opts.k))));
   // The inner window (side 2 ri + 1 ≥ √k) first: its k nearest bound the
   // distance of any outer point that can still be among the k nearest, so
