@@ -22,7 +22,7 @@ void setup(CLI::App& root) {
       *bench, "net", "Point operators (custom vs plain torch) and network forward/backward times");
   auto cli = std::make_shared<BenchNetCli>();
   cmd->add_flag("--json", cli->json, "Print the report as JSON");
-  cmd->add_option("--preset", cli->opts.presets, "Presets to time (repeatable): paper, fast")
+  cmd->add_option("--preset", cli->opts.presets, "Presets to time (repeatable): paper, fast, wide")
       ->capture_default_str();
   cmd->add_option("--iters", cli->opts.iters, "Timed repetitions (median reported)")
       ->capture_default_str()

@@ -922,7 +922,7 @@ void setup(CLI::App& root) {
       ->check(pprnet::cli::seed_check())
       ->capture_default_str();
   cmd->add_option("--preset", a->preset, "Network preset")
-      ->check(CLI::IsMember({"fast", "paper"}))
+      ->check(CLI::IsMember(pprnet::model::preset_names()))
       ->capture_default_str();
   cmd->add_option("--physics", a->physics, "generate --physics")->capture_default_str();
   cmd->add_option("--init-from", a->init_from, "Start from this checkpoint's weights")

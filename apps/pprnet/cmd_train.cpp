@@ -22,9 +22,10 @@ void setup(CLI::App& root) {
   cmd->add_option("--val", o->val_dir, "Validation dataset folder (validation loss each epoch)");
   cmd->add_option("--out", o->out_dir, "Run folder (checkpoints, metrics, curve)")->required();
   cmd->add_option("--preset", o->preset,
-                  "Network preset (default fast; with --resume the checkpoint's, and another "
-                  "one is refused)")
-      ->check(CLI::IsMember({"fast", "paper"}));
+                  "Network preset: fast (the default), wide (fast with every layer twice as "
+                  "wide) or paper (SPEC); with --resume the checkpoint's, and another "
+                  "one is refused")
+      ->check(CLI::IsMember(pprnet::model::preset_names()));
   cmd->add_option("--rotation", o->rotation_output,
                   "Rotation output of a new network: euler (the paper's, default), 6d or quat "
                   "(docs/model.md, the ablation)")

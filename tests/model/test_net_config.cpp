@@ -27,6 +27,32 @@ TEST(NetConfig, PaperPresetIsTheSpecMsgNetwork) {
   EXPECT_EQ(c.input_scale, 1000.0);
 }
 
+TEST(NetConfig, WidePresetIsTheFastNetworkTwiceAsWide) {
+  const NetConfig f = fast_preset(3), w = wide_preset(3);
+  EXPECT_EQ(w.preset, "wide");
+  EXPECT_EQ(w.npoints, f.npoints);
+  ASSERT_EQ(w.sa.size(), f.sa.size());
+  for (size_t l = 0; l < w.sa.size(); ++l) {
+    EXPECT_EQ(w.sa[l].npoint, f.sa[l].npoint);
+    EXPECT_EQ(w.sa[l].radius, f.sa[l].radius);
+    EXPECT_EQ(w.sa[l].nsample, f.sa[l].nsample);
+    EXPECT_EQ(w.sa[l].out_channels(), 2 * f.sa[l].out_channels()) << "level " << l;
+  }
+  ASSERT_EQ(w.fp.size(), f.fp.size());
+  for (size_t l = 0; l < w.fp.size(); ++l)
+    for (size_t i = 0; i < w.fp[l].size(); ++i) EXPECT_EQ(w.fp[l][i], 2 * f.fp[l][i]);
+  EXPECT_EQ(w.feature_dim(), 2 * f.feature_dim());
+  EXPECT_EQ(w.translation_head, (std::vector<int64_t>{128, 128}));
+  EXPECT_EQ(w.visibility_head, (std::vector<int64_t>{64, 64}));
+  EXPECT_EQ(preset_by_name("wide", 3).sa[0].mlps, w.sa[0].mlps);
+  // Doubling both sides of a layer multiplies its MACs by 4; a level's first
+  // layer also reads 3 coordinates (sa0's reads only those): a little less.
+  const double ratio = static_cast<double>(count_macs(w, w.npoints).total()) /
+                       static_cast<double>(count_macs(f, f.npoints).total());
+  EXPECT_GT(ratio, 3.0);
+  EXPECT_LT(ratio, 4.0);
+}
+
 TEST(NetConfig, JsonRoundTripKeepsEveryField) {
   for (const auto& name : preset_names()) {
     NetConfig c = preset_by_name(name, 3);

@@ -157,12 +157,33 @@ NetConfig fast_preset(int64_t num_classes) {
   return c;
 }
 
-std::vector<std::string> preset_names() { return {"paper", "fast"}; }
+NetConfig wide_preset(int64_t num_classes) {
+  // The fast network's points, centres, radii and neighbours with every
+  // layer twice as wide (the heads at the reference's 128): the capacity
+  // ablation of issue 11 (docs/model.md, "Width ablation").
+  NetConfig c = fast_preset(num_classes);
+  c.preset = "wide";
+  auto twice = [](std::vector<int64_t>& widths) {
+    for (auto& w : widths) w *= 2;
+  };
+  for (auto& s : c.sa)
+    for (auto& m : s.mlps) twice(m);
+  for (auto& f : c.fp) twice(f);
+  twice(c.semantic_head);
+  twice(c.translation_head);
+  twice(c.rotation_head);
+  twice(c.visibility_head);
+  c.validate();
+  return c;
+}
+
+std::vector<std::string> preset_names() { return {"paper", "fast", "wide"}; }
 
 NetConfig preset_by_name(const std::string& name, int64_t num_classes) {
   if (name == "paper") return paper_preset(num_classes);
   if (name == "fast") return fast_preset(num_classes);
-  fail("unknown network preset '{}' (known: paper, fast)", name);
+  if (name == "wide") return wide_preset(num_classes);
+  fail("unknown network preset '{}' (known: paper, fast, wide)", name);
 }
 
 nlohmann::json to_json(const NetConfig& c) {

@@ -1,10 +1,11 @@
 // pprnet/model/net_config.h — the PPR-Net architecture as data (torch-free).
 //
 // A NetConfig fully describes a network: it is saved with every checkpoint
-// (as JSON) and a model is rebuilt from it. Two presets:
+// (as JSON) and a model is rebuilt from it. Three presets:
 //   - "paper": PointNet++ MSG exactly as SPEC §2.2 (16384 points);
 //   - "fast":  a narrower SSG network on 4096 points for CPU training
-//              (see docs/model.md for the measurements behind it).
+//              (see docs/model.md for the measurements behind it);
+//   - "wide":  the fast network with every layer twice as wide.
 //
 // Units: the network works internally in "net units" = metres × input_scale
 // (input_scale = 1000: millimetres, like the reference implementation).
@@ -35,7 +36,7 @@ struct SALevel {
 
 /// The whole network.
 struct NetConfig {
-  std::string preset = "custom";   ///< "paper", "fast" or "custom" (informational)
+  std::string preset = "custom";   ///< "paper", "fast", "wide" or "custom" (informational)
   int64_t npoints = 16384;         ///< points per cloud the network is meant for
   int64_t input_feature_dims = 0;  ///< extra per-point input channels (0 = xyz only)
   /// What those channels are, for the programs that feed the network
@@ -100,7 +101,9 @@ inline const std::vector<int64_t> kConfidenceHeadWidths{64, 64};
 NetConfig paper_preset(int64_t num_classes = 1);
 /// "fast" — SSG on 4096 points, narrower layers (docs/model.md).
 NetConfig fast_preset(int64_t num_classes = 1);
-/// By name ("paper" | "fast"); throws pprnet::Error listing the known names.
+/// "wide" — the fast network with every layer twice as wide (4× its MACs).
+NetConfig wide_preset(int64_t num_classes = 1);
+/// By name ("paper" | "fast" | "wide"); throws pprnet::Error listing the known names.
 NetConfig preset_by_name(const std::string& name, int64_t num_classes = 1);
 std::vector<std::string> preset_names();
 /// The point features NetConfig::point_features accepts ("" = none).

@@ -58,7 +58,7 @@ struct TrainOptions {
   std::string val_dir;          ///< validation dataset ("" = none)
   std::string out_dir;          ///< the run folder
   std::string cache_dir;        ///< preprocessed samples ("" = out_dir/cache)
-  /// "fast" | "paper"; "" = "fast" for a new run, the checkpoint's on
+  /// "fast" | "wide" | "paper"; "" = "fast" for a new run, the checkpoint's on
   /// resume. A resume with another preset than the checkpoint's is refused.
   std::string preset;
   /// Network configuration as JSON (model::NetConfig) overriding the preset
