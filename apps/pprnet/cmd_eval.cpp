@@ -5,6 +5,7 @@
 #include "pprnet/core/stopwatch.h"
 #include "pprnet/eval/breakdown.h"
 #include "pprnet/eval/evaluation.h"
+#include "pprnet/eval/interval.h"
 #include "pprnet/eval/pr_plot.h"
 #include "pprnet/eval/report.h"
 #include "pprnet/io/poseutils_io.h"
@@ -12,6 +13,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <map>
 #include <memory>
@@ -42,6 +44,41 @@ nlohmann::json add_breakdown(const std::vector<pprnet::eval::SceneInput>& scenes
   text += format_breakdown(at_f1, fmt::format("Where the AP is lost{}, at the best-F1 threshold:", label));
   text += format_breakdown(all, fmt::format("Where the AP is lost{}, every result:", label));
   return {{"at_best_f1", to_json(at_f1)}, {"every_result", to_json(all)}};
+}
+
+/// The AP's spread over the data set's piles (eval/interval.h): JSON and text.
+nlohmann::json add_interval(const pprnet::eval::ApInterval& iv, const std::string& what,
+                            std::string& text) {
+  nlohmann::json units = nlohmann::json::array();
+  for (size_t u = 0; u < iv.unit_names.size(); ++u)
+    units.push_back({{"name", iv.unit_names[u]}, {"scenes", iv.unit_scenes[u]},
+                     {"ap", iv.unit_ap[u]}});
+  if (iv.units < 2) {
+    text += fmt::format(
+        "{} {:.4f} from one pile ({}): no interval — one pile cannot say how piles vary; "
+        "evaluate on several drop cycles (generate --scenes > --max-instances)\n",
+        what, iv.ap, iv.unit_names.empty() ? "" : iv.unit_names[0]);
+  } else {
+    text += fmt::format("{} {:.4f}, {:.0f} % interval {:.4f} to {:.4f} (standard error {:.4f}) "
+                        "over {} piles (bootstrap of drop cycles, {} draws)\n",
+                        what, iv.ap, 100 * iv.level, iv.low, iv.high, iv.std_error, iv.units,
+                        iv.replicates);
+    const size_t shown = std::min<size_t>(iv.unit_names.size(), 20);
+    std::string line = "  AP of each pile alone:";
+    for (size_t u = 0; u < shown; ++u)
+      line += fmt::format(" {} {:.3f}", iv.unit_names[u], iv.unit_ap[u]);
+    if (shown < iv.unit_names.size())
+      line += fmt::format(" … ({} more)", iv.unit_names.size() - shown);
+    text += line + "\n";
+  }
+  return {{"statistic", what},
+          {"ap", iv.ap},
+          {"low", iv.low},
+          {"high", iv.high},
+          {"std_error", iv.std_error},
+          {"level", iv.level},
+          {"replicates", iv.replicates},
+          {"units", units}};
 }
 
 void run_eval(const EvalCliOptions& o) {
@@ -101,6 +138,7 @@ void run_eval(const EvalCliOptions& o) {
             add_breakdown(eval::scenes_of_class(scenes, c), per_class.at(c), o.eval,
                           e.f1_score_threshold, fmt::format(" (class {})", c), text);
     }
+    j["ap_interval"] = add_interval(eval::ap_interval(r), "Mean per-class AP", text);
     title = fmt::format("Mean precision-recall curves, mean AP = {:.4f}", r.ap);
   } else {
     const auto r = eval::evaluate(scenes, single, o.eval);
@@ -108,6 +146,7 @@ void run_eval(const EvalCliOptions& o) {
     text = eval::format_report(r, rows);
     if (o.breakdown)
       j["breakdown"] = add_breakdown(scenes, single, o.eval, r.f1_score_threshold, "", text);
+    j["ap_interval"] = add_interval(eval::ap_interval(r), "AP", text);
     series.push_back({"mean", r.mean_curve});
     title = fmt::format("Mean precision-recall curve, AP = {:.4f}", r.ap);
   }

@@ -3,6 +3,7 @@
 // the official bunny sample (where present).
 #include "pprnet/eval/breakdown.h"
 #include "pprnet/eval/evaluation.h"
+#include "pprnet/eval/interval.h"
 #include "pprnet/io/json_io.h"
 #include "pprnet/io/poseutils_io.h"
 #include "pprnet/io/scene_io.h"
@@ -49,8 +50,8 @@ namespace {
 // JSON output (the library's figures), the SVG plot, the table and a clear
 // error with exit status 1, on a Siléane-layout folder `dir` (gt/,
 // results/, poseutils.json); `ref` holds the expected AP, MAP, F1, R99,
-// R50 and `scenes` their count.
-void check_cmd_eval(const fs::path& dir, const nlohmann::json& ref, size_t scenes) {
+// R50, `scenes` their count and `piles` the drop cycles they come from.
+void check_cmd_eval(const fs::path& dir, const nlohmann::json& ref, size_t scenes, int piles) {
   SCOPED_TRACE(dir.string());
   const fs::path bin = fs::path(PPRNET_BINARY_DIR) / "pprnet";
   const fs::path svg =
@@ -84,6 +85,20 @@ void check_cmd_eval(const fs::path& dir, const nlohmann::json& ref, size_t scene
       scenes_in, pu, {}, pprnet::eval::evaluate(scenes_in, pu).f1_score_threshold);
   EXPECT_EQ(jb["breakdown"]["at_best_f1"], pprnet::eval::to_json(lib));
   EXPECT_EQ(jb["breakdown"]["at_best_f1"]["tp"], jb["best_F1"]["tp"]);
+  // The AP's interval over the piles: the library's, in the JSON and the table.
+  const auto iv = pprnet::eval::ap_interval(pprnet::eval::evaluate(scenes_in, pu));
+  ASSERT_TRUE(j.contains("ap_interval")) << r.out;
+  EXPECT_EQ(j["ap_interval"]["units"].size(), static_cast<size_t>(iv.units));
+  EXPECT_NEAR(j["ap_interval"]["low"].get<double>(), iv.low, 1e-12);
+  EXPECT_NEAR(j["ap_interval"]["high"].get<double>(), iv.high, 1e-12);
+  EXPECT_EQ(iv.units, piles);
+  if (piles > 1) {
+    EXPECT_LT(iv.low, iv.high);
+    EXPECT_NE(t.out.find(fmt::format("over {} piles", piles)), std::string::npos) << t.out;
+  } else {
+    EXPECT_EQ(iv.low, iv.high);
+    EXPECT_NE(t.out.find("from one pile"), std::string::npos) << t.out;
+  }
   const Proc bt = run(base + " --breakdown");
   EXPECT_EQ(bt.status, 0);
   EXPECT_NE(bt.out.find("Where the AP is lost, every result:"), std::string::npos) << bt.out;
@@ -138,7 +153,8 @@ TEST(CmdEval, JsonPlotAndErrorsOnWrittenScenes) {
       d.score = u(rng);
       res.push_back(d);
     }
-    const std::string name = fmt::format("scene_0_{:03d}.json", s);
+    // Two drop cycles ("piles") of two scenes each.
+    const std::string name = fmt::format("scene_{:04d}_{:03d}.json", s / 2, s % 2 + 1);
     pprnet::io::write_ground_truth((dir / "gt" / name).string(), gt);
     pprnet::io::write_results((dir / "results" / name).string(), res);
   }
@@ -148,7 +164,7 @@ TEST(CmdEval, JsonPlotAndErrorsOnWrittenScenes) {
   ASSERT_LT(r.ap, 1.0);
   const nlohmann::json ref = {
       {"AP", r.ap}, {"MAP", r.map}, {"F1", r.f1}, {"R99", r.r99}, {"R50", r.r50}};
-  check_cmd_eval(dir, ref, 4);
+  check_cmd_eval(dir, ref, 4, 2);
   fs::remove_all(dir);
 }
 
@@ -159,6 +175,6 @@ TEST(CmdEval, BunnyJsonPlotAndErrors) {
   if (!fs::exists(bin)) GTEST_SKIP() << "no " << bin;
   if (!fs::exists(dir / "gt")) GTEST_SKIP() << "no " << dir;
   const auto ref = pprnet::io::read_json_file((dir / "reference_metrics.json").string());
-  check_cmd_eval(dir, ref, 11);
+  check_cmd_eval(dir, ref, 11, 1);  // bunny_3_070 … _080: one sequence
   EXPECT_NEAR(ref["AP"].get<double>(), 0.7979, 5e-5);
 }
