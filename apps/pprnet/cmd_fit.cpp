@@ -761,8 +761,17 @@ void Fit::stage_eval() {
 void Fit::stage_card() {
   stage_ = "card";
   const json& ev = st_["eval"];
+  // An AP, with its interval over the test piles when they are several
+  // (eval's ap_interval: a bootstrap of drop cycles, eval/interval.h).
   const auto ap = [&](const char* k) {
-    return ev.contains(k) ? fmt::format("{:.3f}", ev[k].value("AP", 0.0)) : std::string("—");
+    if (!ev.contains(k)) return std::string("—");
+    std::string s = fmt::format("{:.3f}", ev[k].value("AP", 0.0));
+    if (ev[k].contains("ap_interval") && ev[k]["ap_interval"]["units"].size() >= 2) {
+      const json& iv = ev[k]["ap_interval"];
+      s += fmt::format(" ({:.0f} %: {:.3f}–{:.3f} over {} piles)", 100 * iv.value("level", 0.95),
+                       iv.value("low", 0.0), iv.value("high", 0.0), iv["units"].size());
+    }
+    return s;
   };
   // Time-to-AP picture.
   pprnet::draw::CurveSeries s{"validation AP", {20, 90, 200}, {}, {}};

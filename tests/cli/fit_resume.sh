@@ -10,7 +10,7 @@ T=$(mktemp -d)
 trap 'kill -9 -- -$(cat "$T/pgid" 2>/dev/null) 2>/dev/null || true; rm -rf "$T"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
 ARGS=(fit --part hex_nut --out "$T/model" --work "$T/work" --train-scenes 12 --val-scenes 3
-      --test-scenes 3 --max-instances 6 --hours 0.04 --round-minutes 1 --no-icp --ranks 1
+      --test-scenes 8 --max-instances 6 --hours 0.04 --round-minutes 1 --no-icp --ranks 1
       --confidence-head --rotation 6d)
 
 # 1. Start, kill the whole process group once the first training round has
@@ -37,6 +37,9 @@ for f in model.ckpt README.md fit.json inference.json time-to-ap.png; do
 done
 grep -q '"stage": "done"' "$T/work/fit.json" || fail "fit.json not done"
 grep -q "Wall time, from nothing to this card" "$T/model/README.md" || fail "card without wall time"
+# 8 test scenes of 6-part cycles are two piles: the test AP has its interval.
+grep -Eq '\| empty-bin \(what a user has\) \| [0-9.]+ \(95 %: [0-9.]+–[0-9.]+ over 2 piles\)' "$T/model/README.md" \
+  || fail "no interval over the test piles: $(grep 'what a user has' "$T/model/README.md")"
 grep -q "test AP (empty-bin)" "$T/out2" || fail "no summary: $(cat "$T/out2")"
 # Generated once per set: one generate command line in each log.
 for s in train val test; do
