@@ -1,4 +1,5 @@
 #include "pprnet/eval/evaluation.h"
+#include "pprnet/eval/mean_curve.h"
 
 #include "pprnet/core/error.h"
 
@@ -236,6 +237,62 @@ double recall_at_precision(const std::vector<double>& precision, const std::vect
   return result >= 0 ? result : recall.back();
 }
 
+namespace detail {
+
+CurveSteps curve_steps(const std::vector<SceneEval>& scenes, const std::vector<double>& score) {
+  CurveSteps c;
+  c.thresholds = score.empty() ? 0 : score.size() - 1;
+  c.p0.reserve(scenes.size());
+  c.r0.reserve(scenes.size());
+  c.steps.resize(scenes.size());
+  for (size_t i = 0; i < scenes.size(); ++i) {
+    const PrCurve& s = scenes[i].curve;
+    c.p0.push_back(s.precision.at(0));
+    c.r0.push_back(s.recall.at(0));
+    for (size_t k = 1; k < s.size(); ++k) {
+      const auto it =
+          std::lower_bound(score.begin() + 1, score.end(), s.score[k], std::greater<>());
+      PPRNET_CHECK(it != score.end() && *it == s.score[k],
+                   "mean curve: scene {}'s score {} is not among the dataset's thresholds",
+                   scenes[i].name, s.score[k]);
+      c.steps[i].push_back({static_cast<size_t>(it - score.begin()),
+                            static_cast<long double>(s.precision[k]) - s.precision[k - 1],
+                            static_cast<long double>(s.recall[k]) - s.recall[k - 1]});
+    }
+  }
+  return c;
+}
+
+bool mean_curve(const CurveSteps& c, const std::vector<double>* weights, std::vector<double>& P,
+                std::vector<double>& R) {
+  std::vector<long double> dp(c.thresholds + 1, 0.0L), dr(c.thresholds + 1, 0.0L);
+  long double total = 0;
+  for (size_t i = 0; i < c.steps.size(); ++i) {
+    const long double w = weights ? (*weights)[i] : 1.0L;
+    if (w == 0) continue;
+    total += w;
+    dp[0] += w * c.p0[i];
+    dr[0] += w * c.r0[i];
+    for (const auto& s : c.steps[i]) {
+      dp[s.g] += w * s.dp;
+      dr[s.g] += w * s.dr;
+    }
+  }
+  if (total == 0) return false;
+  P.resize(c.thresholds + 1);
+  R.resize(c.thresholds + 1);
+  long double sp = 0, sr = 0;
+  for (size_t g = 0; g <= c.thresholds; ++g) {
+    sp += dp[g];
+    sr += dr[g];
+    P[g] = static_cast<double>(sp / total);
+    R[g] = static_cast<double>(sr / total);
+  }
+  return true;
+}
+
+}  // namespace detail
+
 EvalResult evaluate(const std::vector<SceneInput>& scenes, const PoseUtils& pu,
                     const EvalOptions& opt) {
   validate_poseutils(pu);
@@ -276,31 +333,12 @@ EvalResult evaluate(const std::vector<SceneInput>& scenes, const PoseUtils& pu,
   const size_t U = all.size();
 
   // Mean curve: each scene's curve is a step function of the threshold index;
-  // accumulate its steps (long double) and take prefix sums.
-  std::vector<long double> dp(U + 1, 0.0L), dr(U + 1, 0.0L);
-  for (const auto& s : res.scenes) {
-    dp[0] += s.curve.precision[0];
-    dr[0] += s.curve.recall[0];
-    for (size_t c = 1; c < s.curve.size(); ++c) {
-      const size_t g =
-          1 + static_cast<size_t>(
-                  std::lower_bound(all.begin(), all.end(), s.curve.score[c], std::greater<>()) -
-                  all.begin());
-      dp[g] += static_cast<long double>(s.curve.precision[c]) - s.curve.precision[c - 1];
-      dr[g] += static_cast<long double>(s.curve.recall[c]) - s.curve.recall[c - 1];
-    }
-  }
+  // sum its steps (long double) and take prefix sums (mean_curve.h).
   res.mean_curve.score.resize(U + 1);
-  res.mean_curve.precision.resize(U + 1);
-  res.mean_curve.recall.resize(U + 1);
-  long double sp = 0, sr = 0;
-  for (size_t g = 0; g <= U; ++g) {
-    sp += dp[g];
-    sr += dr[g];
-    res.mean_curve.score[g] = g == 0 ? kInf : all[g - 1];
-    res.mean_curve.precision[g] = static_cast<double>(sp / S);
-    res.mean_curve.recall[g] = static_cast<double>(sr / S);
-  }
+  res.mean_curve.score[0] = kInf;
+  std::copy(all.begin(), all.end(), res.mean_curve.score.begin() + 1);
+  detail::mean_curve(detail::curve_steps(res.scenes, res.mean_curve.score), nullptr,
+                     res.mean_curve.precision, res.mean_curve.recall);
 
   const auto& P = res.mean_curve.precision;
   const auto& R = res.mean_curve.recall;

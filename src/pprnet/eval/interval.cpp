@@ -1,11 +1,11 @@
 #include "pprnet/eval/interval.h"
 
 #include "pprnet/core/error.h"
+#include "pprnet/eval/mean_curve.h"
 
 #include <algorithm>
 #include <cctype>
 #include <cmath>
-#include <functional>
 #include <limits>
 #include <map>
 #include <random>
@@ -19,69 +19,13 @@ bool all_digits(const std::string& s) {
          std::all_of(s.begin(), s.end(), [](unsigned char c) { return std::isdigit(c) != 0; });
 }
 
-/// One result's mean curve as steps: each scene's precision and recall at
-/// +inf, then its changes at the dataset threshold indices where they happen
-/// (what evaluate() sums, here with a weight per scene).
-struct CurveSteps {
-  size_t thresholds = 0;  ///< U: the dataset's distinct scores
-  struct Step {
-    size_t g;
-    double dp, dr;
-  };
-  std::vector<double> p0, r0;
-  std::vector<std::vector<Step>> steps;  ///< per scene
-};
+using detail::CurveSteps;
 
-CurveSteps curve_steps(const EvalResult& r) {
-  CurveSteps c;
-  const auto& score = r.mean_curve.score;  // +inf, then the distinct scores, decreasing
-  c.thresholds = score.empty() ? 0 : score.size() - 1;
-  c.p0.reserve(r.scenes.size());
-  c.r0.reserve(r.scenes.size());
-  c.steps.resize(r.scenes.size());
-  for (size_t i = 0; i < r.scenes.size(); ++i) {
-    const PrCurve& s = r.scenes[i].curve;
-    c.p0.push_back(s.precision.at(0));
-    c.r0.push_back(s.recall.at(0));
-    for (size_t k = 1; k < s.size(); ++k) {
-      const auto it =
-          std::lower_bound(score.begin() + 1, score.end(), s.score[k], std::greater<>());
-      PPRNET_CHECK(it != score.end() && *it == s.score[k],
-                   "ap_interval: scene {}'s score {} is not among the dataset's thresholds",
-                   r.scenes[i].name, s.score[k]);
-      c.steps[i].push_back({static_cast<size_t>(it - score.begin()),
-                            s.precision[k] - s.precision[k - 1], s.recall[k] - s.recall[k - 1]});
-    }
-  }
-  return c;
-}
-
-/// evaluate()'s mean-curve AP with scene i counted weights[i] times.
-double steps_ap(const CurveSteps& c, const std::vector<double>& weights,
-                std::vector<long double>& dp, std::vector<long double>& dr) {
-  dp.assign(c.thresholds + 1, 0.0L);
-  dr.assign(c.thresholds + 1, 0.0L);
-  long double total = 0;
-  for (size_t i = 0; i < c.steps.size(); ++i) {
-    const long double w = weights[i];
-    if (w == 0) continue;
-    total += w;
-    dp[0] += w * c.p0[i];
-    dr[0] += w * c.r0[i];
-    for (const auto& s : c.steps[i]) {
-      dp[s.g] += w * s.dp;
-      dr[s.g] += w * s.dr;
-    }
-  }
-  if (total == 0) return std::numeric_limits<double>::quiet_NaN();
-  std::vector<double> P(c.thresholds + 1), R(c.thresholds + 1);
-  long double sp = 0, sr = 0;
-  for (size_t g = 0; g <= c.thresholds; ++g) {
-    sp += dp[g];
-    sr += dr[g];
-    P[g] = static_cast<double>(sp / total);
-    R[g] = static_cast<double>(sr / total);
-  }
+/// evaluate()'s mean-curve AP with scene i counted weights[i] times (NaN
+/// when they sum to 0). P and R are reused buffers.
+double steps_ap(const CurveSteps& c, const std::vector<double>& weights, std::vector<double>& P,
+                std::vector<double>& R) {
+  if (!detail::mean_curve(c, &weights, P, R)) return std::numeric_limits<double>::quiet_NaN();
   return average_precision(P, R);
 }
 
@@ -114,7 +58,7 @@ ApInterval interval_of(const std::vector<const EvalResult*>& results, double ap_
   out.unit_scenes.assign(U, 0);
   std::vector<ClassSteps> classes;
   for (const EvalResult* r : results) {
-    ClassSteps c{curve_steps(*r), {}};
+    ClassSteps c{detail::curve_steps(r->scenes, r->mean_curve.score), {}};
     for (const auto& s : r->scenes) c.unit_of_scene.push_back(unit_index.at(scene_unit(s.name)));
     classes.push_back(std::move(c));
   }
@@ -126,8 +70,7 @@ ApInterval interval_of(const std::vector<const EvalResult*>& results, double ap_
     for (const auto& [name, u] : scene_unit_of) ++out.unit_scenes[u];
   }
 
-  std::vector<long double> dp, dr;
-  std::vector<double> w;
+  std::vector<double> P, R, w;
   // The statistic for unit weights: the mean over classes with a scene drawn.
   auto statistic = [&](const std::vector<double>& unit_w) {
     double sum = 0;
@@ -135,7 +78,7 @@ ApInterval interval_of(const std::vector<const EvalResult*>& results, double ap_
     for (const auto& c : classes) {
       w.resize(c.unit_of_scene.size());
       for (size_t i = 0; i < w.size(); ++i) w[i] = unit_w[c.unit_of_scene[i]];
-      const double ap = steps_ap(c.steps, w, dp, dr);
+      const double ap = steps_ap(c.steps, w, P, R);
       if (std::isnan(ap)) continue;
       sum += ap;
       ++n;
@@ -198,8 +141,8 @@ double weighted_ap(const EvalResult& r, const std::vector<double>& weights) {
                weights.size(), r.scenes.size());
   for (double x : weights)
     PPRNET_CHECK(x >= 0 && std::isfinite(x), "weighted_ap: weight {} is not finite and >= 0", x);
-  std::vector<long double> dp, dr;
-  return steps_ap(curve_steps(r), weights, dp, dr);
+  std::vector<double> P, R;
+  return steps_ap(detail::curve_steps(r.scenes, r.mean_curve.score), weights, P, R);
 }
 
 ApInterval ap_interval(const EvalResult& r, const IntervalOptions& o) {
