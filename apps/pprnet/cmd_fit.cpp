@@ -73,6 +73,10 @@ struct Args {
   std::string rotation;      ///< train --rotation ("" = the preset's, Euler angles)
   bool confidence_head = false;  ///< train --confidence-head; tune then picks confidence_select
   std::string point_features;    ///< train --point-features ("" = none)
+  /// Validation and test heaps: the pile recorded after every E-th drop
+  /// (generate --state-every), so the same scene count spans K/E times as
+  /// many piles; -1: auto_eval_every(K), or what a resumed fit was started with.
+  int eval_every = -1;
   bool restart = false;
   bool no_icp = false;
   std::string command;  ///< the options as given (the card's "Reproduce")
@@ -184,6 +188,20 @@ std::vector<std::string> Fit::object_flags() const {
   return f;
 }
 
+// The default stride of the validation and test heaps: the largest E that
+// divides K and leaves at least ten states a pile (K = 60: every 6th drop,
+// so the default 60 validation heaps are six piles and the 100 test heaps
+// ten); 1 for K < 20. The states of one pile are far from independent (the
+// AP's spread is over piles: eval/interval.h), so more piles for the same
+// scenes make the choices on validation and the card's figure steadier at
+// the same prediction cost; the training heaps keep every state.
+int auto_eval_every(int max_instances) {
+  int best = 1;
+  for (int e = 1; e <= max_instances; ++e)
+    if (max_instances % e == 0 && max_instances / e >= 10) best = e;
+  return best;
+}
+
 int Fit::ranks() const {
   if (a_.ranks > 0) return a_.ranks;
   const long cores = ::sysconf(_SC_NPROCESSORS_ONLN);
@@ -201,6 +219,7 @@ json Fit::config() const {
           {"init_from", a_.init_from},  {"batch", a_.batch},
           {"lr", a_.lr},                {"hours", a_.hours}};
   // Only when set, so that fits started before the option existed resume.
+  if (a_.eval_every != 1) c["eval_state_every"] = a_.eval_every;
   if (a_.class_balance > 0) c["class_balance"] = a_.class_balance;
   if (!a_.rotation.empty()) c["rotation"] = a_.rotation;
   if (a_.confidence_head) c["confidence_head"] = true;
@@ -217,6 +236,9 @@ void Fit::load_or_init() {
   fs::create_directories(work_ / "logs");
   if (fs::exists(state)) {
     st_ = pprnet::io::read_json_file(state.string());
+    // Not given: the stride the fit was started with (1 before the option).
+    if (a_.eval_every < 0)
+      a_.eval_every = st_.value("config", json::object()).value("eval_state_every", 1);
     const json old = st_.value("config", json::object()), now = config();
     for (const auto& [k, v] : now.items())
       PPRNET_CHECK(old.contains(k) && old[k] == v,
@@ -234,6 +256,7 @@ void Fit::load_or_init() {
     std::fprintf(stderr, "fit: resuming %s after %s (stage %s)\n", work_.c_str(),
                  hms(base_elapsed_).c_str(), st_.value("stage", "data").c_str());
   } else {
+    if (a_.eval_every < 0) a_.eval_every = auto_eval_every(a_.max_instances);
     st_ = {{"version", 1}, {"config", config()}, {"elapsed_s", 0.0}, {"stage", "data"},
            {"rounds", json::array()}, {"stage_s", json::object()}, {"command", a_.command}};
   }
@@ -363,6 +386,8 @@ void Fit::stage_data() {
                              std::to_string(s.scenes), "--seed", std::to_string(s.seed),
                              "--max-instances", std::to_string(a_.max_instances), "--prefix",
                              s.name, "--physics", a_.physics, "--append"});
+    if (std::string(s.name) != "train" && a_.eval_every != 1)
+      args.insert(args.end(), {"--state-every", std::to_string(a_.eval_every)});
     child(fmt::format("generating the {} heaps", s.name), "generate-" + std::string(s.name), args);
     std::ofstream(done.string()) << "ok\n";
     save();
@@ -850,11 +875,19 @@ void Fit::stage_card() {
       "\n## Data and training\n\n"
       "Bulk heaps (`generate --pile bulk`, 1…{} parts, structured-light sensor, per-cycle "
       "empty-bin captures): {} training (seed {}), {} validation (seed {}), {} test (seed {}) "
-      "scenes; physics `{}`. Preset `{}`, batch {} per rank, Adam lr {} decayed 0.7× every {} "
+      "scenes{}; physics `{}`. Preset `{}`, batch {} per rank, Adam lr {} decayed 0.7× every {} "
       "epochs, empty-bin crop with a quarter of the scenes uncropped{}. Training curve: "
       "curve.png.\n",
       a_.max_instances, a_.train_scenes, a_.seed, a_.val_scenes, a_.seed + 1, a_.test_scenes,
-      a_.seed + 2, a_.physics, a_.preset, a_.batch, a_.lr, st_.value("decay_epochs", 0),
+      a_.seed + 2,
+      a_.eval_every == 1
+          ? std::string()
+          : fmt::format(" (validation and test: the pile after every {}th drop, {} states a "
+                        "pile, so {} validation and {} test piles)",
+                        a_.eval_every, a_.max_instances / a_.eval_every,
+                        (a_.val_scenes * a_.eval_every + a_.max_instances - 1) / a_.max_instances,
+                        (a_.test_scenes * a_.eval_every + a_.max_instances - 1) / a_.max_instances),
+      a_.physics, a_.preset, a_.batch, a_.lr, st_.value("decay_epochs", 0),
       (a_.init_from.empty() ? "" : fmt::format(", started from `{}`", a_.init_from)) +
           (a_.class_balance > 0 ? fmt::format(", class balance α = {}", a_.class_balance)
                                 : std::string()) +
@@ -885,6 +918,9 @@ void Fit::run() {
   PPRNET_CHECK(a_.parts.empty() || a_.mesh.empty(), "fit: give --mesh or --part, not both");
   PPRNET_CHECK(a_.hours > 0 && a_.hours <= 1000, "fit: --hours must be in (0, 1000] (got {})",
                a_.hours);
+  PPRNET_CHECK(a_.eval_every < 0 || a_.max_instances % a_.eval_every == 0,
+               "fit: --eval-state-every {} does not divide --max-instances {}", a_.eval_every,
+               a_.max_instances);
   out_ = a_.out;
   work_ = a_.work.empty() ? fs::path("work") / "fit" / out_.filename() : fs::path(a_.work);
   load_or_init();
@@ -927,6 +963,10 @@ void setup(CLI::App& root) {
   cmd->add_option("--max-instances", a->max_instances, "Parts per heap cycle")
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
+  cmd->add_option("--eval-state-every", a->eval_every,
+                  "Validation and test heaps: record the pile after every E-th drop (E divides "
+                  "--max-instances; default: the largest E leaving ten states a pile, 6 at 60)")
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--seed", a->seed, "Training data seed (validation +1, test +2)")
       ->check(pprnet::cli::seed_check())
       ->capture_default_str();

@@ -23,7 +23,7 @@ struct Args {
   std::string pile = "scatter", physics = "default";
   double layers = 3.0;
   int64_t scenes = 0;
-  int max_instances = 30;
+  int max_instances = 30, state_every = 1;
   uint64_t seed = 0;
   int threads = 0;
   bool append = false, force = false, no_tote = false, list_parts = false;
@@ -50,6 +50,7 @@ void run(const Args& a) {
   o.out_dir = a.out;
   o.num_scenes = a.scenes;
   o.max_instances = a.max_instances;
+  o.state_every = a.state_every;
   o.seed = a.seed;
   if (!a.camera.empty()) o.camera = pprnet::io::read_camera_params(a.camera);
   data::parse_noise_spec(a.noise, o.noise, o.sensor);
@@ -100,6 +101,10 @@ void setup(CLI::App& root) {
   cmd->add_option("--scenes", a->scenes, "Scenes in the whole run (all shards)")
       ->check(pprnet::cli::scene_count());
   cmd->add_option("--max-instances", a->max_instances, "Instances dropped per cycle (K)")
+      ->capture_default_str();
+  cmd->add_option("--state-every", a->state_every,
+                  "Record the pile after every E-th drop (E divides K): K/E scenes per cycle, "
+                  "more piles for the same scene count (test and validation sets)")
       ->capture_default_str();
   cmd->add_option("--seed", a->seed, "Master seed")
       ->check(pprnet::cli::seed_check())

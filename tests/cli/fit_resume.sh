@@ -11,7 +11,7 @@ trap 'kill -9 -- -$(cat "$T/pgid" 2>/dev/null) 2>/dev/null || true; rm -rf "$T"'
 fail() { echo "FAIL: $*" >&2; exit 1; }
 ARGS=(fit --part hex_nut --out "$T/model" --work "$T/work" --train-scenes 12 --val-scenes 3
       --test-scenes 8 --max-instances 6 --hours 0.04 --round-minutes 1 --no-icp --ranks 1
-      --confidence-head --rotation 6d)
+      --eval-state-every 2 --confidence-head --rotation 6d)
 
 # 1. Start, kill the whole process group once the first training round has
 #    written a checkpoint.
@@ -37,8 +37,12 @@ for f in model.ckpt README.md fit.json inference.json time-to-ap.png; do
 done
 grep -q '"stage": "done"' "$T/work/fit.json" || fail "fit.json not done"
 grep -q "Wall time, from nothing to this card" "$T/model/README.md" || fail "card without wall time"
-# 8 test scenes of 6-part cycles are two piles: the test AP has its interval.
-grep -Eq '\| empty-bin \(what a user has\) \| [0-9.]+ \(95 %: [0-9.]+–[0-9.]+ over 2 piles\)' "$T/model/README.md" \
+# 8 test scenes of 6-part cycles recorded every 2nd drop are three piles
+# (states 2, 4, 6): the test AP has its interval over them.
+ls "$T/work/test/gt" | grep -q '^test_0002_004' || fail "no third test pile: $(ls "$T/work/test/gt")"
+! ls "$T/work/test/gt" | grep -Eq '_00[135]\.json$' || fail "odd states recorded: $(ls "$T/work/test/gt")"
+ls "$T/work/train/gt" | grep -q '_001\.json$' || fail "the training heaps lost their odd states"
+grep -Eq '\| empty-bin \(what a user has\) \| [0-9.]+ \(95 %: [0-9.]+–[0-9.]+ over 3 piles\)' "$T/model/README.md" \
   || fail "no interval over the test piles: $(grep 'what a user has' "$T/model/README.md")"
 grep -q "test AP (empty-bin)" "$T/out2" || fail "no summary: $(cat "$T/out2")"
 # Generated once per set: one generate command line in each log.
@@ -114,4 +118,15 @@ NOHEAD=()
 for a in "${ARGS[@]}"; do [ "$a" = --confidence-head ] || NOHEAD+=("$a"); done
 if "$EXE" "${NOHEAD[@]}" > "$T/out8" 2> "$T/err8"; then fail "a fit without --confidence-head resumed one with it"; fi
 grep -q "confidence_head" "$T/err8" || fail "the refusal does not name confidence_head: $(cat "$T/err8")"
+# Without the option a fit resumes with the stride it was started with; another is refused.
+NOSTRIDE=()
+skip=0
+for a in "${ARGS[@]}"; do
+  if [ "$skip" = 1 ]; then skip=0; continue; fi
+  if [ "$a" = --eval-state-every ]; then skip=1; continue; fi
+  NOSTRIDE+=("$a")
+done
+"$EXE" "${NOSTRIDE[@]}" > "$T/out9" 2> "$T/err9" || fail "the finished fit without --eval-state-every was refused: $(tail -3 "$T/err9")"
+if "$EXE" "${NOSTRIDE[@]}" --eval-state-every 3 > "$T/out10" 2> "$T/err10"; then fail "a changed --eval-state-every was accepted"; fi
+grep -q "eval_state_every" "$T/err10" || fail "the refusal does not name eval_state_every: $(cat "$T/err10")"
 echo "fit_resume: ok"

@@ -242,6 +242,40 @@ TEST(Generate, OverfullToteIsReported) {
   EXPECT_EQ(static_cast<int64_t>(SileaneDataset(o.out_dir).num_scenes()), r.scenes_written);
 }
 
+// A strided run records every E-th state of the same piles: its scenes are
+// byte for byte the same-named scenes of the run that records every state.
+TEST(Generate, StateEveryRecordsEveryEthStateOfTheSamePiles) {
+  TempDir tmp;
+  GenerateOptions all = tiny_options(tmp.sub("all"));
+  all.max_instances = 4;
+  all.num_scenes = 8;  // cycles 0 and 1, states 1…4
+  generate_dataset(all);
+  GenerateOptions strided = tiny_options(tmp.sub("every2"));
+  strided.max_instances = 4;
+  strided.state_every = 2;
+  strided.num_scenes = 3;  // two scenes a cycle: cycle 0 states 2, 4; cycle 1 state 2
+  const GenerateReport r = generate_dataset(strided);
+  EXPECT_EQ(r.cycles, 2);
+  EXPECT_EQ(r.scenes_planned, 3);
+  EXPECT_EQ(r.scenes_written, 3);
+  const SileaneDataset ds(tmp.sub("every2"));
+  EXPECT_EQ(ds.scene_names(),
+            (std::vector<std::string>{"scene_0000_002", "scene_0000_004", "scene_0001_002"}));
+  const auto fa = all_files(tmp.sub("all")), fs2 = all_files(tmp.sub("every2"));
+  int compared = 0;
+  for (const auto& [path, bytes] : fs2) {
+    if (path.find("scene_") == std::string::npos) continue;  // dataset-level files
+    ASSERT_TRUE(fa.count(path)) << path << " is not a state of the unstrided run";
+    EXPECT_TRUE(bytes == fa.at(path)) << path << " differs from the unstrided run's";
+    ++compared;
+  }
+  EXPECT_GE(compared, 3 * 4);  // at least depth, ideal depth, segmentation, gt per scene
+  // The manifest records the stride, so an --append with another one is refused.
+  strided.existing = ExistingOutput::kAppend;
+  strided.state_every = 1;
+  EXPECT_THROW(generate_dataset(strided), Error);
+}
+
 TEST(Generate, BadOptionsAreNamed) {
   TempDir tmp;
   GenerateOptions o = tiny_options(tmp.sub("x"));
@@ -256,6 +290,18 @@ TEST(Generate, BadOptionsAreNamed) {
   o = tiny_options(tmp.sub("x"));
   o.objects[0].weight = 0;
   EXPECT_THROW(generate_dataset(o), Error);
+  o = tiny_options(tmp.sub("x"));
+  o.state_every = 2;  // does not divide max_instances 3
+  EXPECT_THROW(
+      {
+        try {
+          generate_dataset(o);
+        } catch (const Error& e) {
+          EXPECT_NE(std::string(e.what()).find("--state-every"), std::string::npos) << e.what();
+          throw;
+        }
+      },
+      Error);
   EXPECT_FALSE(fs::exists(tmp.sub("x") + "/dataset.json"));
 }
 

@@ -167,6 +167,10 @@ void validate(const GenerateOptions& o) {
   PPRNET_CHECK(o.num_scenes >= 1, "generate: --scenes must be at least 1 (got {})", o.num_scenes);
   PPRNET_CHECK(o.max_instances >= 1 && o.max_instances <= 65535,
                "generate: --max-instances must be in 1…65535 (got {})", o.max_instances);
+  PPRNET_CHECK(o.state_every >= 1 && o.state_every <= o.max_instances &&
+                   o.max_instances % o.state_every == 0,
+               "generate: --state-every must divide --max-instances ({}; got {})",
+               o.max_instances, o.state_every);
   PPRNET_CHECK(o.shard.count >= 1 && o.shard.index >= 0 && o.shard.index < o.shard.count,
                "generate: bad shard {}/{}", o.shard.index, o.shard.count);
   PPRNET_CHECK(o.pile.drop_batch == 1,
@@ -487,6 +491,8 @@ json generation_options_json(const GenerateOptions& o, const std::vector<Resolve
             {"render_tote", o.render_tote},
             {"pile", pile_json(o.pile)}};
   // Only bulk runs carry the mode: scatter manifests stay as they were.
+  // Only strided runs carry the stride: older manifests stay as they were.
+  if (o.state_every != 1) j["state_every"] = o.state_every;
   if (o.pile_mode == PileMode::kBulk)
     j["pile_mode"] = {{"mode", "bulk"}, {"layers", o.bulk.layers}};
   return j;
@@ -579,12 +585,14 @@ GenerateReport generate_dataset(const GenerateOptions& options) {
   SileaneDatasetWriter writer(opt.out_dir, manifest, dobjs, opt.camera, opt.existing);
 
   const int K = opt.max_instances;
-  const int64_t total_cycles = (opt.num_scenes + K - 1) / K;
+  const int E = opt.state_every;
+  const int S = K / E;  // scenes per full cycle
+  const int64_t total_cycles = (opt.num_scenes + S - 1) / S;
   std::vector<int64_t> my_cycles;
   for (int64_t c = 0; c < total_cycles; ++c)
     if (opt.shard.contains(c)) my_cycles.push_back(c);
-  const auto cycle_size = [&](int64_t c) {
-    return static_cast<int>(std::min<int64_t>(K, opt.num_scenes - c * K));
+  const auto cycle_size = [&](int64_t c) {  // scenes of cycle c
+    return static_cast<int>(std::min<int64_t>(S, opt.num_scenes - c * S));
   };
 
   GenerateReport report;
@@ -636,7 +644,8 @@ GenerateReport generate_dataset(const GenerateOptions& options) {
         const int64_t c = my_cycles[idx];
         const int kc = cycle_size(c);
         int have = 0;
-        for (int k = 1; k <= kc; ++k) have += writer.has_scene(scene_name(opt.name_prefix, c, k));
+        for (int j = 1; j <= kc; ++j)
+          have += writer.has_scene(scene_name(opt.name_prefix, c, j * E));
         const std::string empty_name = cycle_name(opt.name_prefix, c);
         double rend = 0, noise = 0, shadow = 0;
         if (!writer.has_empty(empty_name)) {
@@ -659,7 +668,7 @@ GenerateReport generate_dataset(const GenerateOptions& options) {
         int last_k = 0;
         bool full = false;
         int removed = 0;
-        while (last_k < kc && !stop) {
+        while (last_k < kc * E && !stop) {
           const Stopwatch tp;
           const bool dropped = simulator.drop_next();
           physics += tp.s();
@@ -670,6 +679,13 @@ GenerateReport generate_dataset(const GenerateOptions& options) {
           const sim::PileState& s = simulator.last_state();
           last_k = s.k;
           removed = s.removed;
+          if (s.k % E != 0) {  // a drop between two recorded states
+            if (s.full) {
+              full = true;
+              break;
+            }
+            continue;
+          }
           const std::string name = scene_name(opt.name_prefix, c, s.k);
           if (writer.has_scene(name)) {
             ++skipped;
@@ -700,14 +716,15 @@ GenerateReport generate_dataset(const GenerateOptions& options) {
         report.scenes_skipped += skipped;
         report.states_unsettled += unsettled;
         report.instances_removed += removed;
-        if (last_k < kc && !stop) {
+        if (last_k < kc * E && !stop) {
+          const int missing = kc - last_k / E;
           report.cycles_stopped_early += 1;
-          report.scenes_missing += kc - last_k;
-          progress.tick(kc - last_k);
+          report.scenes_missing += missing;
+          progress.tick(missing);
           warn(fmt::format(
               "cycle {}: the tote held no more after {} of {} drops ({} instances fell out); {} "
               "scenes of this cycle not generated (lower --max-instances or enlarge the tote)",
-              c, last_k, kc, removed, kc - last_k));
+              c, last_k, kc * E, removed, missing));
         }
         (void)full;
       }

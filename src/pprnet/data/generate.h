@@ -10,12 +10,20 @@
 //   opt.out_dir = "bins/nuts"; opt.num_scenes = 200; opt.seed = 7;
 //   data::GenerateReport r = data::generate_dataset(opt);
 //
-// Scenes and cycles: scene s (0-based) of the run is state k = s mod K + 1
-// of cycle c = s div K, K = max_instances; a run of N scenes has
-// ceil(N / K) cycles, the last one possibly shorter. Scene names are
+// Scenes and cycles: with state_every E (default 1) a cycle drops K =
+// max_instances parts and records the pile after every E-th drop, so it
+// has S = K / E scenes (E divides K); scene s (0-based) of the run is state
+// k = (s mod S + 1) E of cycle c = s div S; a run of N scenes has
+// ceil(N / S) cycles, the last one possibly shorter. Scene names are
 // "<prefix>_CCCC_KKK" (cycle, instances dropped), the same in every run and
 // shard. A cycle whose tote fills up (the simulator stops it) has fewer
 // scenes; the report counts them.
+//
+// Why E > 1: the states of one cycle are one pile growing a part at a time,
+// so they are far from independent — an AP's spread is over piles
+// (eval/interval.h). E = 6 at K = 60 gives ten piles for the same hundred
+// scenes that E = 1 spends on two: the same cost to predict and score, six
+// times the physics (which is cheap next to the network).
 //
 // Determinism: cycle c's pile is seeded from (seed, c), its scene (c, k)'s
 // sensor noise from (seed, c, k) — nothing depends on threads, shards or
@@ -100,6 +108,7 @@ struct GenerateOptions {
   std::string out_dir;               ///< the dataset folder
   int64_t num_scenes = 100;          ///< N scenes of the whole run (all shards)
   int max_instances = 30;            ///< K: instances dropped per cycle (≥ 1)
+  int state_every = 1;               ///< E: record the pile after every E-th drop (E divides K)
   uint64_t seed = 0;                 ///< master seed
   Camera camera = default_camera();  ///< see io/camera_io.h; must see the tote
   /// Sensor model of the noisy depth; its `seed` is ignored (derived per
