@@ -28,6 +28,7 @@
 #include "pprnet/cluster/instances.h"
 #include "pprnet/core/error.h"
 #include "pprnet/core/stopwatch.h"
+#include "pprnet/data/generate.h"
 #include "pprnet/io/json_io.h"
 #include "pprnet/draw/curve_plot.h"
 #include "pprnet/infer/settings_json.h"
@@ -75,7 +76,8 @@ struct Args {
   std::string point_features;    ///< train --point-features ("" = none)
   /// Validation and test heaps: the pile recorded after every E-th drop
   /// (generate --state-every), so the same scene count spans K/E times as
-  /// many piles; -1: auto_eval_every(K), or what a resumed fit was started with.
+  /// many piles; -1: auto_eval_every(), chosen once after the training
+  /// heaps and kept in the state (Fit::eval_every()).
   int eval_every = -1;
   bool restart = false;
   bool no_icp = false;
@@ -163,6 +165,7 @@ class Fit {
                 const std::vector<std::string>& extra, json* full = nullptr);
   std::vector<std::string> object_flags() const;
   int ranks() const;
+  int eval_every() const;  ///< the validation / test stride in use
 
   Args a_;
   fs::path work_, out_;
@@ -188,18 +191,28 @@ std::vector<std::string> Fit::object_flags() const {
   return f;
 }
 
-// The default stride of the validation and test heaps: the largest E that
-// divides K and leaves at least ten states a pile (K = 60: every 6th drop,
-// so the default 60 validation heaps are six piles and the 100 test heaps
-// ten); 1 for K < 20. The states of one pile are far from independent (the
-// AP's spread is over piles: eval/interval.h), so more piles for the same
-// scenes make the choices on validation and the card's figure steadier at
-// the same prediction cost; the training heaps keep every state.
-int auto_eval_every(int max_instances) {
-  int best = 1;
-  for (int e = 1; e <= max_instances; ++e)
-    if (max_instances % e == 0 && max_instances / e >= 10) best = e;
-  return best;
+// The default stride of the validation and test heaps (--eval-state-every
+// not given): the largest E that divides K, leaves at least ten states a
+// pile and keeps their physics — (V + T)·E drops at the rate the training
+// heaps were generated — within 5 % of the budget; 1 where none does or the
+// rate is unknown. K = 60 at 2 h: E = 6 (the default 60 validation heaps
+// six piles, the 100 test heaps ten) for a part generated at ≥ 2.7 scenes/s
+// (the T-pipe 6.3, L-bracket 5.0, mixed bin 4.1), less for slow physics (the flanged
+// bushing ≈ 0.4 scenes/s: 1). Why: the states of one pile are far from
+// independent (the AP's spread is over piles: eval/interval.h), so more
+// piles for the same scenes make the choices on validation and the card's
+// figure steadier at the same prediction cost, which is most of tune and
+// eval; the drops between recorded states cost physics only. The training
+// heaps keep every state.
+int auto_eval_every(int max_instances, int eval_scenes, double train_scenes_per_s,
+                    double budget_s) {
+  return pprnet::data::largest_state_stride(max_instances, eval_scenes, train_scenes_per_s,
+                                            0.05 * budget_s);
+}
+
+int Fit::eval_every() const {
+  if (a_.eval_every > 0) return a_.eval_every;
+  return st_.value("eval_state_every", 1);
 }
 
 int Fit::ranks() const {
@@ -219,7 +232,7 @@ json Fit::config() const {
           {"init_from", a_.init_from},  {"batch", a_.batch},
           {"lr", a_.lr},                {"hours", a_.hours}};
   // Only when set, so that fits started before the option existed resume.
-  if (a_.eval_every != 1) c["eval_state_every"] = a_.eval_every;
+  if (a_.eval_every > 0) c["eval_state_every"] = a_.eval_every;
   if (a_.class_balance > 0) c["class_balance"] = a_.class_balance;
   if (!a_.rotation.empty()) c["rotation"] = a_.rotation;
   if (a_.confidence_head) c["confidence_head"] = true;
@@ -236,9 +249,6 @@ void Fit::load_or_init() {
   fs::create_directories(work_ / "logs");
   if (fs::exists(state)) {
     st_ = pprnet::io::read_json_file(state.string());
-    // Not given: the stride the fit was started with (1 before the option).
-    if (a_.eval_every < 0)
-      a_.eval_every = st_.value("config", json::object()).value("eval_state_every", 1);
     const json old = st_.value("config", json::object()), now = config();
     for (const auto& [k, v] : now.items())
       PPRNET_CHECK(old.contains(k) && old[k] == v,
@@ -256,7 +266,6 @@ void Fit::load_or_init() {
     std::fprintf(stderr, "fit: resuming %s after %s (stage %s)\n", work_.c_str(),
                  hms(base_elapsed_).c_str(), st_.value("stage", "data").c_str());
   } else {
-    if (a_.eval_every < 0) a_.eval_every = auto_eval_every(a_.max_instances);
     st_ = {{"version", 1}, {"config", config()}, {"elapsed_s", 0.0}, {"stage", "data"},
            {"rounds", json::array()}, {"stage_s", json::object()}, {"command", a_.command}};
   }
@@ -386,9 +395,38 @@ void Fit::stage_data() {
                              std::to_string(s.scenes), "--seed", std::to_string(s.seed),
                              "--max-instances", std::to_string(a_.max_instances), "--prefix",
                              s.name, "--physics", a_.physics, "--append"});
-    if (std::string(s.name) != "train" && a_.eval_every != 1)
-      args.insert(args.end(), {"--state-every", std::to_string(a_.eval_every)});
+    const bool train = std::string(s.name) == "train";
+    if (!train && a_.eval_every < 0 && !st_.contains("eval_state_every")) {
+      // The validation / test stride, once (a resumed fit keeps it; a fit
+      // whose training heaps came from before the rate was kept: 1).
+      const int e = auto_eval_every(a_.max_instances, a_.val_scenes + a_.test_scenes,
+                                    st_.value("train_scenes_per_s", 0.0), a_.hours * 3600);
+      st_["eval_state_every"] = e;
+      save();
+      const std::string msg =
+          e == 1 ? std::string("every state of each pile (more piles would cost more than 5 % of "
+                               "the budget in physics, or the rate is unknown)")
+                 : fmt::format("the pile after every {}th drop, {} states a pile", e,
+                               a_.max_instances / e);
+      std::fprintf(stderr, "fit: validation and test heaps: %s (--eval-state-every)\n",
+                   msg.c_str());
+    }
+    if (!train && eval_every() != 1)
+      args.insert(args.end(), {"--state-every", std::to_string(eval_every())});
+    const auto scenes_there = [&] {
+      int64_t n = 0;
+      if (fs::is_directory(dir / "gt"))
+        for (const auto& f : fs::directory_iterator(dir / "gt")) n += f.path().extension() == ".json";
+      return n;
+    };
+    const int64_t before = train ? scenes_there() : 0;
+    const pprnet::Stopwatch tg;
     child(fmt::format("generating the {} heaps", s.name), "generate-" + std::string(s.name), args);
+    // The rate of the scenes this call generated (an --append after a stop made fewer).
+    if (train) {
+      const int64_t made = scenes_there() - before;
+      if (made >= 10) st_["train_scenes_per_s"] = static_cast<double>(made) / tg.s();
+    }
     std::ofstream(done.string()) << "ok\n";
     save();
   }
@@ -880,13 +918,13 @@ void Fit::stage_card() {
       "curve.png.\n",
       a_.max_instances, a_.train_scenes, a_.seed, a_.val_scenes, a_.seed + 1, a_.test_scenes,
       a_.seed + 2,
-      a_.eval_every == 1
+      eval_every() == 1
           ? std::string()
           : fmt::format(" (validation and test: the pile after every {}th drop, {} states a "
                         "pile, so {} validation and {} test piles)",
-                        a_.eval_every, a_.max_instances / a_.eval_every,
-                        (a_.val_scenes * a_.eval_every + a_.max_instances - 1) / a_.max_instances,
-                        (a_.test_scenes * a_.eval_every + a_.max_instances - 1) / a_.max_instances),
+                        eval_every(), a_.max_instances / eval_every(),
+                        (a_.val_scenes * eval_every() + a_.max_instances - 1) / a_.max_instances,
+                        (a_.test_scenes * eval_every() + a_.max_instances - 1) / a_.max_instances),
       a_.physics, a_.preset, a_.batch, a_.lr, st_.value("decay_epochs", 0),
       (a_.init_from.empty() ? "" : fmt::format(", started from `{}`", a_.init_from)) +
           (a_.class_balance > 0 ? fmt::format(", class balance α = {}", a_.class_balance)

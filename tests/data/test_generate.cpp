@@ -276,6 +276,27 @@ TEST(Generate, StateEveryRecordsEveryEthStateOfTheSamePiles) {
   EXPECT_THROW(generate_dataset(strided), Error);
 }
 
+TEST(Generate, LargestStateStrideFitsTheBudget) {
+  // The fit's cases: 160 validation + test scenes, 5 % of two hours.
+  EXPECT_EQ(largest_state_stride(60, 160, 6.3, 360), 6);  // T-pipe: ten states a pile
+  EXPECT_EQ(largest_state_stride(60, 160, 1.0, 360), 2);  // 320 drops
+  EXPECT_EQ(largest_state_stride(60, 160, 0.4, 360), 1);  // the bushing: every state
+  EXPECT_EQ(largest_state_stride(60, 160, 0.0, 360), 1);  // rate unknown
+  EXPECT_EQ(largest_state_stride(60, 160, std::nan(""), 360), 1);
+  EXPECT_EQ(largest_state_stride(6, 8, 100.0, 1e9), 1);  // no stride leaves ten states
+  EXPECT_EQ(largest_state_stride(6, 8, 100.0, 1e9, 3), 2);
+  for (int k : {1, 7, 12, 40, 60, 90}) {
+    int last = 1;
+    for (double budget : {0.0, 10.0, 60.0, 300.0, 1e4, 1e9}) {
+      const int e = largest_state_stride(k, 100, 5.0, budget);
+      EXPECT_EQ(k % e, 0) << k << " " << budget;
+      EXPECT_TRUE(e == 1 || (k / e >= 10 && 100.0 * e / 5.0 <= budget)) << k << " " << budget;
+      EXPECT_GE(e, last) << "a larger budget never gives a smaller stride";
+      last = e;
+    }
+  }
+}
+
 TEST(Generate, BadOptionsAreNamed) {
   TempDir tmp;
   GenerateOptions o = tiny_options(tmp.sub("x"));

@@ -190,6 +190,17 @@ void validate(const GenerateOptions& o) {
 // Names, seeds, shards
 // ---------------------------------------------------------------------------
 
+int largest_state_stride(int max_instances, int64_t scenes, double scenes_per_s, double budget_s,
+                         int min_states) {
+  int best = 1;
+  if (!(scenes_per_s > 0) || !std::isfinite(scenes_per_s) || !(budget_s >= 0)) return best;
+  for (int e = 2; e <= max_instances; ++e)
+    if (max_instances % e == 0 && max_instances / e >= min_states &&
+        static_cast<double>(scenes) * e / scenes_per_s <= budget_s)
+      best = e;
+  return best;
+}
+
 std::string scene_name(const std::string& prefix, int64_t cycle, int k) {
   return fmt::format("{}_{:04d}_{:03d}", prefix, cycle, k);
 }

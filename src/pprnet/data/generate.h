@@ -169,6 +169,15 @@ struct GenerateReport {
 /// written is left incomplete, never half-complete).
 GenerateReport generate_dataset(const GenerateOptions& opt);
 
+/// The largest state stride E (GenerateOptions::state_every: E divides K =
+/// max_instances and leaves at least `min_states` states a pile) whose
+/// physics for `scenes` scenes — scenes·E drops at `scenes_per_s`, the rate
+/// of an unstrided run of the same part — fits in `budget_s`; 1 where none
+/// does or the rate is not a positive number. `pprnet fit` picks its
+/// validation / test stride with it (5 % of its budget).
+int largest_state_stride(int max_instances, int64_t scenes, double scenes_per_s, double budget_s,
+                         int min_states = 10);
+
 /// Scene name of state k of cycle c.
 std::string scene_name(const std::string& prefix, int64_t cycle, int k);
 /// Name of cycle c's empty-bin images ("<prefix>_CCCC": empty/NAME.PNG).
