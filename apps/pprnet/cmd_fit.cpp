@@ -406,7 +406,7 @@ void Fit::stage_data() {
       const std::string msg =
           e == 1 ? std::string("every state of each pile (more piles would cost more than 5 % of "
                                "the budget in physics, or the rate is unknown)")
-                 : fmt::format("the pile after every {}th drop, {} states a pile", e,
+                 : fmt::format("the pile recorded every {} drops, {} states a pile", e,
                                a_.max_instances / e);
       std::fprintf(stderr, "fit: validation and test heaps: %s (--eval-state-every)\n",
                    msg.c_str());
@@ -920,7 +920,7 @@ void Fit::stage_card() {
       a_.seed + 2,
       eval_every() == 1
           ? std::string()
-          : fmt::format(" (validation and test: the pile after every {}th drop, {} states a "
+          : fmt::format(" (validation and test: the pile recorded every {} drops, {} states a "
                         "pile, so {} validation and {} test piles)",
                         eval_every(), a_.max_instances / eval_every(),
                         (a_.val_scenes * eval_every() + a_.max_instances - 1) / a_.max_instances,
@@ -1003,7 +1003,8 @@ void setup(CLI::App& root) {
       ->capture_default_str();
   cmd->add_option("--eval-state-every", a->eval_every,
                   "Validation and test heaps: record the pile after every E-th drop (E divides "
-                  "--max-instances; default: the largest E leaving ten states a pile, 6 at 60)")
+                  "--max-instances; default: the largest leaving ten states a pile whose physics "
+                  "fits in 5 % of --hours, 6 at 60 parts for a fast part)")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--seed", a->seed, "Training data seed (validation +1, test +2)")
       ->check(pprnet::cli::seed_check())
