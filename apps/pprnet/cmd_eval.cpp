@@ -47,6 +47,21 @@ nlohmann::json add_breakdown(const std::vector<pprnet::eval::SceneInput>& scenes
 }
 
 /// The AP's spread over the data set's piles (eval/interval.h): JSON and text.
+/// The AP by scene size (eval/interval.h, ap_by_scene_size): one line when
+/// the scenes span two bins or more; the JSON always.
+nlohmann::json add_by_size(const std::vector<pprnet::eval::SizeBin>& bins, const std::string& what,
+                           std::string& text) {
+  nlohmann::json out = nlohmann::json::array();
+  std::string line = fmt::format("  {} by scene size (instances):", what);
+  for (const auto& b : bins) {
+    out.push_back({{"min_instances", b.lo}, {"max_instances", b.hi}, {"scenes", b.scenes},
+                   {"ap", b.ap}});
+    line += fmt::format(" {}–{} {:.3f} ({})", b.lo, b.hi, b.ap, b.scenes);
+  }
+  if (bins.size() >= 2) text += line + "\n";
+  return out;
+}
+
 nlohmann::json add_interval(const pprnet::eval::ApInterval& iv, const std::string& what,
                             std::string& text) {
   nlohmann::json units = nlohmann::json::array();
@@ -139,6 +154,7 @@ void run_eval(const EvalCliOptions& o) {
                           e.f1_score_threshold, fmt::format(" (class {})", c), text);
     }
     j["ap_interval"] = add_interval(eval::ap_interval(r), "Mean per-class AP", text);
+    j["ap_by_size"] = add_by_size(eval::ap_by_scene_size(r), "Mean per-class AP", text);
     title = fmt::format("Mean precision-recall curves, mean AP = {:.4f}", r.ap);
   } else {
     const auto r = eval::evaluate(scenes, single, o.eval);
@@ -147,6 +163,7 @@ void run_eval(const EvalCliOptions& o) {
     if (o.breakdown)
       j["breakdown"] = add_breakdown(scenes, single, o.eval, r.f1_score_threshold, "", text);
     j["ap_interval"] = add_interval(eval::ap_interval(r), "AP", text);
+    j["ap_by_size"] = add_by_size(eval::ap_by_scene_size(r), "AP", text);
     series.push_back({"mean", r.mean_curve});
     title = fmt::format("Mean precision-recall curve, AP = {:.4f}", r.ap);
   }

@@ -881,6 +881,15 @@ void Fit::stage_card() {
                         std::stoul(c) < a_.parts.size() ? "`" + a_.parts[std::stoul(c)] + "`" : "",
                         e.value("AP", 0.0));
   }
+  if (ev.contains("empty-bin") && ev["empty-bin"].contains("ap_by_size") &&
+      ev["empty-bin"]["ap_by_size"].size() >= 2) {
+    // How the figure falls as the bin fills (eval/interval.h, ap_by_scene_size).
+    md += "\nBy scene size (empty-bin, no ICP; the last row is the fullest bins):\n\n"
+          "| instances in the scene | scenes | AP |\n|---|---|---|\n";
+    for (const auto& b : ev["empty-bin"]["ap_by_size"])
+      md += fmt::format("| {}–{} | {} | {:.3f} |\n", b.value("min_instances", 0),
+                        b.value("max_instances", 0), b.value("scenes", 0), b.value("ap", 0.0));
+  }
   if (ev.contains("empty-bin")) md += breakdown_section(ev["empty-bin"]);
   if (st_.contains("latency")) {
     const json& l = st_["latency"];

@@ -99,6 +99,17 @@ void check_cmd_eval(const fs::path& dir, const nlohmann::json& ref, size_t scene
     EXPECT_EQ(iv.low, iv.high);
     EXPECT_NE(t.out.find("from one pile"), std::string::npos) << t.out;
   }
+  // The AP by scene size: the library's bins, in the JSON (and a table line
+  // when there are two or more).
+  const auto bins = pprnet::eval::ap_by_scene_size(pprnet::eval::evaluate(scenes_in, pu));
+  ASSERT_TRUE(j.contains("ap_by_size")) << r.out;
+  ASSERT_EQ(j["ap_by_size"].size(), bins.size());
+  for (size_t i = 0; i < bins.size(); ++i) {
+    EXPECT_EQ(j["ap_by_size"][i]["min_instances"].get<int>(), bins[i].lo);
+    EXPECT_EQ(j["ap_by_size"][i]["scenes"].get<int>(), bins[i].scenes);
+    EXPECT_NEAR(j["ap_by_size"][i]["ap"].get<double>(), bins[i].ap, 1e-12);
+  }
+  EXPECT_EQ(t.out.find("by scene size") != std::string::npos, bins.size() >= 2) << t.out;
   const Proc bt = run(base + " --breakdown");
   EXPECT_EQ(bt.status, 0);
   EXPECT_NE(bt.out.find("Where the AP is lost, every result:"), std::string::npos) << bt.out;

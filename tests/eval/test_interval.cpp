@@ -180,6 +180,55 @@ TEST(ApInterval, SeveralClassesUseTheMeanOverClasses) {
   EXPECT_LT(iv.low, iv.high);
 }
 
+// Scenes grouped by their instance count: the bins partition the scenes and
+// each bin's AP is evaluate() on its scenes alone (one class and three).
+TEST(ApBySceneSize, EachBinIsItsScenesAlone) {
+  std::mt19937 rng(5);
+  const PoseUtils pu = plain_pu();
+  // piles_dataset's scene k holds k + 2 instances: 3…14 over two piles.
+  const auto scenes = piles_dataset(rng, 2, 12, {0.9, 0.5});
+  const EvalResult r = evaluate(scenes, pu);
+  const auto bins = ap_by_scene_size(r, 5);
+  ASSERT_EQ(bins.size(), 3u);  // 1–5, 6–10, 11–15
+  int total = 0;
+  for (const auto& b : bins) {
+    std::vector<SceneInput> sub;
+    for (const auto& s : scenes) {
+      const int n = static_cast<int>(s.gt.size());
+      if (n >= b.lo && n <= b.hi) sub.push_back(s);
+    }
+    EXPECT_EQ(b.hi - b.lo, 4);
+    EXPECT_EQ(b.scenes, static_cast<int>(sub.size())) << b.lo;
+    EXPECT_NEAR(b.ap, evaluate(sub, pu).ap, 1e-12) << b.lo << "–" << b.hi;
+    total += b.scenes;
+  }
+  EXPECT_EQ(total, static_cast<int>(scenes.size()));
+  EXPECT_EQ(bins[0].lo, 1);
+  EXPECT_EQ(bins[0].scenes, 2 * 3);  // sizes 3, 4, 5 in each pile
+  // One bin wide enough for all: the AP itself.
+  const auto all = ap_by_scene_size(r, 100);
+  ASSERT_EQ(all.size(), 1u);
+  EXPECT_NEAR(all[0].ap, r.ap, 1e-12);
+  EXPECT_THROW(ap_by_scene_size(r, 0), Error);
+
+  // Three classes: a scene's size counts every class; the bin's statistic
+  // is the class mean on its scenes.
+  const std::map<int, PoseUtils> pus = {{0, plain_pu()}, {1, plain_pu(0.02)}, {2, plain_pu()}};
+  const auto mixed = piles_dataset(rng, 2, 12, {0.8, 0.4}, 3);
+  const MultiClassEvalResult m = evaluate_multiclass(mixed, pus);
+  const auto mbins = ap_by_scene_size(m, 5);
+  ASSERT_EQ(mbins.size(), 3u);
+  for (const auto& b : mbins) {
+    std::vector<SceneInput> sub;
+    for (const auto& s : mixed) {
+      const int n = static_cast<int>(s.gt.size());
+      if (n >= b.lo && n <= b.hi) sub.push_back(s);
+    }
+    EXPECT_EQ(b.scenes, static_cast<int>(sub.size()));
+    EXPECT_NEAR(b.ap, evaluate_multiclass(sub, pus).ap, 1e-12) << b.lo;
+  }
+}
+
 TEST(ApInterval, BadOptionsAreRefused) {
   std::mt19937 rng(1);
   const EvalResult r = evaluate(piles_dataset(rng, 2, 3, {0.5}), plain_pu());

@@ -124,7 +124,54 @@ ApInterval interval_of(const std::vector<const EvalResult*>& results, double ap_
   return out;
 }
 
+std::vector<SizeBin> by_size(const std::vector<const EvalResult*>& results, int width) {
+  PPRNET_CHECK(width >= 1, "ap_by_scene_size: bin width must be >= 1, got {}", width);
+  std::map<std::string, int> size;  // instances of every class in each scene
+  for (const EvalResult* r : results)
+    for (const auto& s : r->scenes) size[s.name] += s.num_gt;
+  PPRNET_CHECK(!size.empty(), "ap_by_scene_size: no scene");
+  auto bin_of = [&](int n) { return n <= 0 ? 0 : (n - 1) / width; };
+  std::map<int, int> scenes_in;  // bin → scenes
+  bool has_empty = false;
+  for (const auto& [name, n] : size) {
+    ++scenes_in[bin_of(n)];
+    has_empty |= n <= 0;
+  }
+  std::vector<SizeBin> out;
+  std::vector<double> P, R, w;
+  for (const auto& [b, count] : scenes_in) {
+    double sum = 0;
+    int classes = 0;
+    for (const EvalResult* r : results) {
+      w.assign(r->scenes.size(), 0.0);
+      for (size_t i = 0; i < w.size(); ++i) w[i] = bin_of(size.at(r->scenes[i].name)) == b;
+      const double ap = steps_ap(detail::curve_steps(r->scenes, r->mean_curve.score), w, P, R);
+      if (std::isnan(ap)) continue;
+      sum += ap;
+      ++classes;
+    }
+    SizeBin sb;
+    sb.lo = b == 0 && has_empty ? 0 : b * width + 1;
+    sb.hi = (b + 1) * width;
+    sb.scenes = count;
+    sb.ap = classes > 0 ? sum / classes : std::numeric_limits<double>::quiet_NaN();
+    out.push_back(sb);
+  }
+  return out;
+}
+
 }  // namespace
+
+std::vector<SizeBin> ap_by_scene_size(const EvalResult& r, int width) {
+  return by_size({&r}, width);
+}
+
+std::vector<SizeBin> ap_by_scene_size(const MultiClassEvalResult& r, int width) {
+  std::vector<const EvalResult*> results;
+  for (const auto& [c, e] : r.per_class) results.push_back(&e);
+  PPRNET_CHECK(!results.empty(), "ap_by_scene_size: no class");
+  return by_size(results, width);
+}
 
 std::string scene_unit(const std::string& name) {
   const auto last = name.rfind('_');

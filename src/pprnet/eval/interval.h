@@ -61,6 +61,22 @@ ApInterval ap_interval(const EvalResult& r, const IntervalOptions& options = {})
 /// Mean per-class AP (evaluate_multiclass()'s result).
 ApInterval ap_interval(const MultiClassEvalResult& r, const IntervalOptions& options = {});
 
+/// The AP of the scenes of one size: how the figure falls as the bin fills.
+struct SizeBin {
+  int lo = 0, hi = 0;  ///< instances in the scene (ground truth, every class), inclusive
+  int scenes = 0;
+  double ap = 0;  ///< the mean-curve AP of these scenes alone (the class mean for several)
+};
+
+/// The scenes grouped by their ground-truth instance count in bins of
+/// `width` (1…width, width+1…2·width, …; a scene with none goes with the
+/// first), each bin's AP on its scenes alone — the same statistic as
+/// ap_interval's per-pile AP. Only bins that hold a scene, in order.
+/// A generated cycle's states fill one pile a part at a time, so on a data
+/// set of full cycles the last bin is the full bins a user picks from.
+std::vector<SizeBin> ap_by_scene_size(const EvalResult& r, int width = 10);
+std::vector<SizeBin> ap_by_scene_size(const MultiClassEvalResult& r, int width = 10);
+
 /// The mean-curve AP of r's scenes weighted by `weights` (one per scene, ≥ 0;
 /// a scene of weight 2 counts as two copies; all-ones gives r.ap). Returns
 /// NaN when every weight is 0.
