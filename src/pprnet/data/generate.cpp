@@ -501,9 +501,9 @@ json generation_options_json(const GenerateOptions& o, const std::vector<Resolve
             {"sensor", sensor_json(o.sensor)},
             {"render_tote", o.render_tote},
             {"pile", pile_json(o.pile)}};
-  // Only bulk runs carry the mode: scatter manifests stay as they were.
   // Only strided runs carry the stride: older manifests stay as they were.
   if (o.state_every != 1) j["state_every"] = o.state_every;
+  // Only bulk runs carry the mode: scatter manifests stay as they were.
   if (o.pile_mode == PileMode::kBulk)
     j["pile_mode"] = {{"mode", "bulk"}, {"layers", o.bulk.layers}};
   return j;
