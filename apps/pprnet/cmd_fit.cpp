@@ -574,9 +574,16 @@ void Fit::stage_train() {
       const int fit_in = static_cast<int>(left / epoch_s);
       const int per_round = std::max(1, static_cast<int>(a_.round_minutes * 60 / epoch_s));
       target = epochs_done + std::min(fit_in, per_round);
-      if (!st_.contains("decay_epochs")) {
+      if (!st_.contains("decay_epochs") && r >= 2) {
         // The whole schedule in the budget: the rate falls 0.7× five times.
-        const int total = epochs_done + fit_in;
+        // Planned from the second round's epoch time: the first round's two
+        // epochs carry the start-up (model, sample cache, warm-up) and
+        // overstate it — a bushing fit whose first round shared the machine
+        // planned 28 epochs on it (decay every 4) and had time for about 50,
+        // the last 20 at under a tenth of the rate (session 24). The first
+        // two rounds run at the full rate.
+        const double last = st_.value("last_epoch_s", epoch_s);
+        const int total = epochs_done + static_cast<int>(left / last);
         st_["planned_epochs"] = total;
         st_["decay_epochs"] = std::max(1, total / 6);
       }
@@ -625,10 +632,12 @@ void Fit::stage_train() {
                    "fit: round %d: no epoch trained in this call (the round had finished before "
                    "the stop); the epoch time stays %.1f s\n",
                    r + 1, st_.value("epoch_s", 0.0));
-    } else if (!st_.contains("epoch_s") || st_.value("epoch_s", 0.0) <= 0) {
-      st_["epoch_s"] = round_s / trained;
-    } else {  // a running mean of the rounds' epoch times
-      st_["epoch_s"] = 0.5 * st_.value("epoch_s", 0.0) + 0.5 * round_s / trained;
+    } else {
+      st_["last_epoch_s"] = round_s / trained;  // plans the schedule (above)
+      if (!st_.contains("epoch_s") || st_.value("epoch_s", 0.0) <= 0)
+        st_["epoch_s"] = round_s / trained;
+      else  // a running mean of the rounds' epoch times
+        st_["epoch_s"] = 0.5 * st_.value("epoch_s", 0.0) + 0.5 * round_s / trained;
     }
     epochs_done = target;
     if (std::getenv("PPRNET_FIT_TEST_STOP_BEFORE_VALIDATION") != nullptr && r == 0 &&
@@ -922,8 +931,7 @@ void Fit::stage_card() {
       "\n## Data and training\n\n"
       "Bulk heaps (`generate --pile bulk`, 1…{} parts, structured-light sensor, per-cycle "
       "empty-bin captures): {} training (seed {}), {} validation (seed {}), {} test (seed {}) "
-      "scenes{}; physics `{}`. Preset `{}`, batch {} per rank, Adam lr {} decayed 0.7× every {} "
-      "epochs, empty-bin crop with a quarter of the scenes uncropped{}. Training curve: "
+      "scenes{}; physics `{}`. Preset `{}`, batch {} per rank, Adam lr {} {}, empty-bin crop with a quarter of the scenes uncropped{}. Training curve: "
       "curve.png.\n",
       a_.max_instances, a_.train_scenes, a_.seed, a_.val_scenes, a_.seed + 1, a_.test_scenes,
       a_.seed + 2,
@@ -934,7 +942,11 @@ void Fit::stage_card() {
                         eval_every(), a_.max_instances / eval_every(),
                         (a_.val_scenes * eval_every() + a_.max_instances - 1) / a_.max_instances,
                         (a_.test_scenes * eval_every() + a_.max_instances - 1) / a_.max_instances),
-      a_.physics, a_.preset, a_.batch, a_.lr, st_.value("decay_epochs", 0),
+      a_.physics, a_.preset, a_.batch, a_.lr,
+      st_.contains("decay_epochs")
+          ? fmt::format("decayed 0.7× every {} epochs from the third round on",
+                        st_.value("decay_epochs", 0))
+          : std::string("not decayed (the fit ended within two rounds)"),
       (a_.init_from.empty() ? "" : fmt::format(", started from `{}`", a_.init_from)) +
           (a_.class_balance > 0 ? fmt::format(", class balance α = {}", a_.class_balance)
                                 : std::string()) +
