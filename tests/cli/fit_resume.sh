@@ -118,7 +118,8 @@ NOHEAD=()
 for a in "${ARGS[@]}"; do [ "$a" = --confidence-head ] || NOHEAD+=("$a"); done
 if "$EXE" "${NOHEAD[@]}" > "$T/out8" 2> "$T/err8"; then fail "a fit without --confidence-head resumed one with it"; fi
 grep -q "confidence_head" "$T/err8" || fail "the refusal does not name confidence_head: $(cat "$T/err8")"
-# Without the option a fit resumes with the stride it was started with; another is refused.
+# A stride given is part of the fit, as the other options: a resume without it
+# or with another is refused, naming it.
 NOSTRIDE=()
 skip=0
 for a in "${ARGS[@]}"; do
@@ -126,7 +127,8 @@ for a in "${ARGS[@]}"; do
   if [ "$a" = --eval-state-every ]; then skip=1; continue; fi
   NOSTRIDE+=("$a")
 done
-"$EXE" "${NOSTRIDE[@]}" > "$T/out9" 2> "$T/err9" || fail "the finished fit without --eval-state-every was refused: $(tail -3 "$T/err9")"
+if "$EXE" "${NOSTRIDE[@]}" > "$T/out9" 2> "$T/err9"; then fail "a fit without --eval-state-every resumed one with it"; fi
+grep -q "eval_state_every" "$T/err9" || fail "the refusal does not name eval_state_every: $(cat "$T/err9")"
 if "$EXE" "${NOSTRIDE[@]}" --eval-state-every 3 > "$T/out10" 2> "$T/err10"; then fail "a changed --eval-state-every was accepted"; fi
 grep -q "eval_state_every" "$T/err10" || fail "the refusal does not name eval_state_every: $(cat "$T/err10")"
 echo "fit_resume: ok"
