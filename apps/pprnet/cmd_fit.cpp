@@ -579,8 +579,8 @@ void Fit::stage_train() {
         // Planned from the second round's epoch time: the first round's two
         // epochs carry the start-up (model, sample cache, warm-up) and
         // overstate it — a bushing fit whose first round shared the machine
-        // planned 28 epochs on it (decay every 4) and had time for about 50,
-        // the last 20 at under a tenth of the rate (session 24). The first
+        // planned 28 epochs on it (decay every 4) and had time for 57,
+        // the last 29 below a tenth of the rate (session 24). The first
         // two rounds run at the full rate.
         const double last = st_.value("last_epoch_s", epoch_s);
         const int total = epochs_done + static_cast<int>(left / last);
