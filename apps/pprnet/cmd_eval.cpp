@@ -46,7 +46,6 @@ nlohmann::json add_breakdown(const std::vector<pprnet::eval::SceneInput>& scenes
   return {{"at_best_f1", to_json(at_f1)}, {"every_result", to_json(all)}};
 }
 
-/// The AP's spread over the data set's piles (eval/interval.h): JSON and text.
 /// The AP by scene size (eval/interval.h, ap_by_scene_size): one line when
 /// the scenes span two bins or more; the JSON always.
 nlohmann::json add_by_size(const std::vector<pprnet::eval::SizeBin>& bins, const std::string& what,
@@ -62,6 +61,7 @@ nlohmann::json add_by_size(const std::vector<pprnet::eval::SizeBin>& bins, const
   return out;
 }
 
+/// The AP's spread over the data set's piles (eval/interval.h): JSON and text.
 nlohmann::json add_interval(const pprnet::eval::ApInterval& iv, const std::string& what,
                             std::string& text) {
   nlohmann::json units = nlohmann::json::array();

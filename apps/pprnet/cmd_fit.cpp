@@ -76,7 +76,7 @@ struct Args {
   std::string point_features;    ///< train --point-features ("" = none)
   /// Validation and test heaps: the pile recorded after every E-th drop
   /// (generate --state-every), so the same scene count spans K/E times as
-  /// many piles; -1: auto_eval_every(), chosen once after the training
+  /// many piles; -1: data::largest_state_stride (stage_data), chosen once after the training
   /// heaps and kept in the state (Fit::eval_every()).
   int eval_every = -1;
   bool restart = false;
@@ -191,25 +191,6 @@ std::vector<std::string> Fit::object_flags() const {
   return f;
 }
 
-// The default stride of the validation and test heaps (--eval-state-every
-// not given): the largest E that divides K, leaves at least ten states a
-// pile and keeps their physics — (V + T)·E drops at the rate the training
-// heaps were generated — within 5 % of the budget; 1 where none does or the
-// rate is unknown. K = 60 at 2 h: E = 6 (the default 60 validation heaps
-// six piles, the 100 test heaps ten) for a part generated at ≥ 2.7 scenes/s
-// (the T-pipe 6.3, L-bracket 5.0, mixed bin 4.1), less for slow physics (the flanged
-// bushing ≈ 0.4 scenes/s: 1). Why: the states of one pile are far from
-// independent (the AP's spread is over piles: eval/interval.h), so more
-// piles for the same scenes make the choices on validation and the card's
-// figure steadier at the same prediction cost, which is most of tune and
-// eval; the drops between recorded states cost physics only. The training
-// heaps keep every state.
-int auto_eval_every(int max_instances, int eval_scenes, double train_scenes_per_s,
-                    double budget_s) {
-  return pprnet::data::largest_state_stride(max_instances, eval_scenes, train_scenes_per_s,
-                                            0.05 * budget_s);
-}
-
 int Fit::eval_every() const {
   if (a_.eval_every > 0) return a_.eval_every;
   return st_.value("eval_state_every", 1);
@@ -276,16 +257,20 @@ void Fit::save() {
   pprnet::io::write_json_file((work_ / "fit.json").string(), st_);
 }
 
+// Scenes a dataset folder holds so far (its gt/*.json; 0 without gt/).
+int64_t scenes_written(const fs::path& dataset) {
+  std::error_code ec;
+  int64_t n = 0;
+  for (auto it = fs::directory_iterator(dataset / "gt", ec); !ec && it != fs::directory_iterator();
+       it.increment(ec))
+    n += it->path().extension() == ".json";
+  return n;
+}
+
 void Fit::progress(bool final_line) {
   std::string what = detail_;
-  if (!watch_dir_.empty()) {
-    std::error_code ec;
-    int n = 0;
-    for (auto it = fs::directory_iterator(fs::path(watch_dir_) / "gt", ec);
-         !ec && it != fs::directory_iterator(); it.increment(ec))
-      ++n;
-    what += fmt::format(" {}/{} scenes", n, watch_total_);
-  }
+  if (!watch_dir_.empty())
+    what += fmt::format(" {}/{} scenes", scenes_written(watch_dir_), watch_total_);
   if (!watch_metrics_.empty()) {
     std::ifstream in(watch_metrics_);
     std::string line, last_step, last_epoch;
@@ -397,10 +382,24 @@ void Fit::stage_data() {
                              s.name, "--physics", a_.physics, "--append"});
     const bool train = std::string(s.name) == "train";
     if (!train && a_.eval_every < 0 && !st_.contains("eval_state_every")) {
-      // The validation / test stride, once (a resumed fit keeps it; a fit
-      // whose training heaps came from before the rate was kept: 1).
-      const int e = auto_eval_every(a_.max_instances, a_.val_scenes + a_.test_scenes,
-                                    st_.value("train_scenes_per_s", 0.0), a_.hours * 3600);
+      // The default stride of the validation and test heaps (--eval-state-every
+      // not given): the largest E that divides K, leaves at least ten states a
+      // pile and keeps their physics — (V + T)·E drops at the rate the training
+      // heaps were generated — within 5 % of the budget; 1 where none does or the
+      // rate is unknown. K = 60 at 2 h: E = 6 (the default 60 validation heaps
+      // six piles, the 100 test heaps ten) for a part generated at ≥ 2.7 scenes/s
+      // (the T-pipe 6.3, L-bracket 5.0, mixed bin 4.1), less for slow physics (the flanged
+      // bushing, 0.27 scenes/s: 1). Why: the states of one pile are far from
+      // independent (the AP's spread is over piles: eval/interval.h), so more
+      // piles for the same scenes make the choices on validation and the card's
+      // figure steadier at the same prediction cost, which is most of tune and
+      // eval; the drops between recorded states cost physics only. The training
+      // heaps keep every state.
+      // Chosen once (a resumed fit keeps it; a fit whose training heaps came
+      // from before the rate was kept: 1).
+      const int e = pprnet::data::largest_state_stride(
+          a_.max_instances, a_.val_scenes + a_.test_scenes,
+          st_.value("train_scenes_per_s", 0.0), 0.05 * a_.hours * 3600);
       st_["eval_state_every"] = e;
       save();
       const std::string msg =
@@ -413,18 +412,12 @@ void Fit::stage_data() {
     }
     if (!train && eval_every() != 1)
       args.insert(args.end(), {"--state-every", std::to_string(eval_every())});
-    const auto scenes_there = [&] {
-      int64_t n = 0;
-      if (fs::is_directory(dir / "gt"))
-        for (const auto& f : fs::directory_iterator(dir / "gt")) n += f.path().extension() == ".json";
-      return n;
-    };
-    const int64_t before = train ? scenes_there() : 0;
+    const int64_t before = train ? scenes_written(dir) : 0;
     const pprnet::Stopwatch tg;
     child(fmt::format("generating the {} heaps", s.name), "generate-" + std::string(s.name), args);
     // The rate of the scenes this call generated (an --append after a stop made fewer).
     if (train) {
-      const int64_t made = scenes_there() - before;
+      const int64_t made = scenes_written(dir) - before;
       if (made >= 10) st_["train_scenes_per_s"] = static_cast<double>(made) / tg.s();
     }
     std::ofstream(done.string()) << "ok\n";
@@ -927,6 +920,8 @@ void Fit::stage_card() {
       inf.contains("confidence_select")
           ? ", then the confidence head's vote fraction 1/0.5/0.25/0.1"
           : "");
+  const int states = a_.max_instances / eval_every();  // scenes a validation / test pile
+  const auto piles = [&](int scenes) { return (scenes + states - 1) / states; };
   md += fmt::format(
       "\n## Data and training\n\n"
       "Bulk heaps (`generate --pile bulk`, 1…{} parts, structured-light sensor, per-cycle "
@@ -939,9 +934,7 @@ void Fit::stage_card() {
           ? std::string()
           : fmt::format(" (validation and test: the pile recorded every {} drops, {} states a "
                         "pile, so {} validation and {} test piles)",
-                        eval_every(), a_.max_instances / eval_every(),
-                        (a_.val_scenes * eval_every() + a_.max_instances - 1) / a_.max_instances,
-                        (a_.test_scenes * eval_every() + a_.max_instances - 1) / a_.max_instances),
+                        eval_every(), states, piles(a_.val_scenes), piles(a_.test_scenes)),
       a_.physics, a_.preset, a_.batch, a_.lr,
       st_.contains("decay_epochs")
           ? fmt::format("decayed 0.7× every {} epochs from the third round on",

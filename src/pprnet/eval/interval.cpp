@@ -137,15 +137,23 @@ std::vector<SizeBin> by_size(const std::vector<const EvalResult*>& results, int 
     ++scenes_in[bin_of(n)];
     has_empty |= n <= 0;
   }
+  // Per class: its curve steps and each scene's bin (the same for every bin).
+  std::vector<CurveSteps> steps;
+  std::vector<std::vector<int>> bins;
+  for (const EvalResult* r : results) {
+    steps.push_back(detail::curve_steps(r->scenes, r->mean_curve.score));
+    bins.emplace_back();
+    for (const auto& s : r->scenes) bins.back().push_back(bin_of(size.at(s.name)));
+  }
   std::vector<SizeBin> out;
   std::vector<double> P, R, w;
   for (const auto& [b, count] : scenes_in) {
     double sum = 0;
     int classes = 0;
-    for (const EvalResult* r : results) {
-      w.assign(r->scenes.size(), 0.0);
-      for (size_t i = 0; i < w.size(); ++i) w[i] = bin_of(size.at(r->scenes[i].name)) == b;
-      const double ap = steps_ap(detail::curve_steps(r->scenes, r->mean_curve.score), w, P, R);
+    for (size_t c = 0; c < results.size(); ++c) {
+      w.assign(bins[c].size(), 0.0);
+      for (size_t i = 0; i < w.size(); ++i) w[i] = bins[c][i] == b;
+      const double ap = steps_ap(steps[c], w, P, R);
       if (std::isnan(ap)) continue;
       sum += ap;
       ++classes;
