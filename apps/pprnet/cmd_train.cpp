@@ -81,6 +81,11 @@ void setup(CLI::App& root) {
   pprnet::cli::add_tile_options(cmd, o->samples.tiles, o->samples.tile_margin,
                                 "Tiled training: draw each sample from a random window of the size an NxN "
                                 "tiling gives (for `predict --tiles N`; raise --cache-points to match)");
+  cmd->add_option("--min-instances", o->samples.min_instances,
+                  "Train only on scenes of at least this many parts (0: all): the fuller bins "
+                  "of each drop cycle (the validation loss stays on every scene)")
+      ->check(CLI::Range(0, 1 << 20))
+      ->capture_default_str();
   cmd->add_flag("--ideal-depth", o->samples.use_ideal_depth, "Train on depth_gt (no sensor noise)");
   cmd->add_option("--workers", o->workers, "Data loader threads")
       ->check(CLI::Range(1, pprnet::cli::kMaxThreads))

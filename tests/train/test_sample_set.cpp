@@ -159,6 +159,47 @@ TEST_F(SampleSetCrop, SeveralFoldersAreOneSetEachCachedApart) {
   EXPECT_THROW(SampleSet(std::vector<std::string>{}, cache, o), Error);
 }
 
+TEST_F(SampleSetCrop, MinInstancesKeepsTheFullerScenesWithTheirOwnSamples) {
+  const std::string data = (root_ / "data").string();
+  const data::SileaneDataset ds(data);
+  const auto o = opts(cloud::CropKind::EmptyBin);
+  const std::string cache = (root_ / "fuller").string();
+  const SampleSet all(data, cache, o);
+  for (int k : {1, 2, 3, 4}) {
+    auto ok = o;
+    ok.min_instances = k;
+    const SampleSet fuller(data, cache, ok);
+    EXPECT_EQ(fuller.cache_dir(), all.cache_dir());  // a filter, not another preprocessing
+    // Exactly the scenes whose ground truth holds k or more parts, in the
+    // dataset's order, each with the sample it has in the whole set.
+    std::vector<std::string> want;
+    for (const auto& n : ds.scene_names())
+      if (static_cast<int>(ds.read_ground_truth(n).size()) >= k) want.push_back(n);
+    ASSERT_EQ(fuller.size(), want.size()) << k;
+    for (size_t i = 0; i < want.size(); ++i) {
+      EXPECT_EQ(fuller.scene(i), want[i]) << k;
+      size_t j = 0;
+      while (all.scene(j) != want[i]) ++j;
+      EXPECT_TRUE(same_points(fuller.get(i, 9, nullptr), all.get(j, 9, nullptr))) << want[i];
+    }
+  }
+  // The tiny cycle fills the bin with 1…4 bricks: k = 4 keeps fewer scenes.
+  auto four = o;
+  four.min_instances = 4;
+  EXPECT_LT(SampleSet(data, cache, four).size(), all.size());
+  // More than any scene holds: one error naming the option; negative: refused.
+  auto none = o;
+  none.min_instances = 1000;
+  try {
+    const SampleSet s(data, cache, none);
+    ADD_FAILURE() << "a set of no scene was made";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--min-instances"), std::string::npos) << e.what();
+  }
+  none.min_instances = -1;
+  EXPECT_THROW(SampleSet(data, cache, none), Error);
+}
+
 TEST_F(SampleSetCrop, FoldersOfOtherClassesAreRefusedByName) {
   const std::string a = (root_ / "data").string(), w = (root_ / "washers").string();
   data::testing::make_tiny_dataset(w, 1, 3, 9, 96, "washer");

@@ -2,6 +2,7 @@
 #include "model/model_test_util.h"
 #include "pprnet/cloud/normals.h"
 #include "pprnet/core/error.h"
+#include "pprnet/data/dataset.h"
 #include "pprnet/data/generate.h"
 #include "pprnet/model/checkpoint.h"
 #include "pprnet/model/class_symmetry.h"
@@ -215,7 +216,30 @@ TEST_F(TrainerTest, ResumeRefusesAnotherPresetConfigOrSeed) {
   other.config_override = model::to_json(model::testing::tiny_config(1, 128));
   EXPECT_NE(message(other).find("configuration"), std::string::npos) << message(other);
   other.config_override = o.config_override;
+  other.samples.min_instances = 2;  // other scenes, another data order
+  EXPECT_NE(message(other).find("--min-instances"), std::string::npos) << message(other);
+  other.samples.min_instances = 0;
   EXPECT_EQ(train(other).steps, 4);  // the same options resume
+}
+
+TEST_F(TrainerTest, MinInstancesTrainsOnTheFullerScenesAndRecordsIt) {
+  TrainOptions o = options("run_fuller");
+  o.val_dir = o.data_dirs[0];
+  o.samples.min_instances = 2;
+  o.epochs = 1;
+  const TrainReport r = train(o);
+  EXPECT_TRUE(std::isfinite(r.last_train_loss));
+  const data::SileaneDataset ds(o.data_dirs[0]);
+  int fuller = 0;
+  for (const auto& n : ds.scene_names()) fuller += ds.read_ground_truth(n).size() >= 2;
+  ASSERT_GT(fuller, 0);
+  ASSERT_LT(fuller, static_cast<int>(ds.num_scenes()));
+  std::ifstream f(o.out_dir + "/options.json");
+  const auto j = nlohmann::json::parse(f);
+  EXPECT_EQ(j.at("scenes").get<int>(), fuller);  // one epoch = the fuller scenes
+  EXPECT_EQ(j.at("steps_per_epoch").get<int>(), fuller / o.batch);
+  EXPECT_EQ(j.at("min_instances").get<int>(), 2);
+  EXPECT_EQ(model::load_model(o.out_dir + "/last.ckpt").meta.at("min_instances").get<int>(), 2);
 }
 
 TEST_F(TrainerTest, TheRotationOutputIsTheCheckpointsAndAnotherOneIsRefused) {

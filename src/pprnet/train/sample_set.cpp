@@ -77,6 +77,7 @@ SampleSet::SampleSet(const std::vector<std::string>& dataset_dirs, const std::st
   PPRNET_CHECK(opts.reference_margin >= 0 && opts.reference_margin < 0.1,
                "reference_margin {} m outside [0, 0.1)", opts.reference_margin);
   PPRNET_CHECK(opts.tiles >= 1 && opts.tiles <= 8, "tiles must be in [1, 8], got {}", opts.tiles);
+  PPRNET_CHECK(opts.min_instances >= 0, "min_instances must be >= 0, got {}", opts.min_instances);
   PPRNET_CHECK(std::isfinite(opts.tile_margin) && opts.tile_margin >= 0,
                "tile_margin must be >= 0 metres (0 = half the diameter), got {}", opts.tile_margin);
   cache_dir_ = (fs::path(cache_root) / cache_key(opts)).string();
@@ -125,7 +126,13 @@ void SampleSet::add_folder(const data::SileaneDataset& ds, const std::string& da
   fs::create_directories(dir, ec);
   PPRNET_CHECK(!ec, "{}: cannot create the cache folder ({})", dir, ec.message());
 
-  const auto& names = ds.scene_names();
+  std::vector<std::string> names;
+  for (const auto& n : ds.scene_names())
+    if (opts.min_instances <= 0 ||
+        static_cast<int>(ds.read_ground_truth(n).size()) >= opts.min_instances)
+      names.push_back(n);
+  PPRNET_CHECK(!names.empty(), "{}: none of its {} scenes holds {} or more instances (--min-instances)",
+               dataset_dir, ds.num_scenes(), opts.min_instances);
   std::vector<std::string> todo;
   for (const auto& n : names)
     if (!fs::exists(fs::path(dir) / (n + ".pprs"))) todo.push_back(n);

@@ -77,6 +77,14 @@ struct SampleSetOptions {
   /// network's point_features "normals", NetConfig::normal_neighbours).
   /// Part of the cache key ("…-normals64").
   size_t normal_neighbours = 0;
+  /// Only scenes whose ground truth holds at least this many instances
+  /// (0: all). A drop cycle records its bin from one part to full; the
+  /// near-empty states score near 1 already (docs/evaluation.md, "The AP
+  /// by scene size"), so training on the fuller ones spends the steps where
+  /// a robot picks. Counted from the ground-truth file (every instance in
+  /// the bin, hidden or not); not part of the cache key (a scene's sample
+  /// does not depend on it).
+  int min_instances = 0;
 };
 
 /// One dataset folder, preprocessed.

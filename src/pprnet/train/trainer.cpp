@@ -393,7 +393,11 @@ TrainReport train(const TrainOptions& o) {
   const std::string data_name = fmt::format("{}", fmt::join(o.data_dirs, ", "));
   const json data_json = o.data_dirs.size() == 1 ? json(o.data_dirs[0]) : json(o.data_dirs);
   std::optional<SampleSet> val_set;
-  if (!o.val_dir.empty()) val_set.emplace(o.val_dir, cache, so);
+  if (!o.val_dir.empty()) {
+    SampleSetOptions vo = so;  // the validation loss is every scene's
+    vo.min_instances = 0;
+    val_set.emplace(o.val_dir, cache, vo);
+  }
   if (!(o.resume && have_last)) cfg.num_classes = train_set.num_classes();
   PPRNET_CHECK(cfg.num_classes == train_set.num_classes(),
                "the checkpoint's network has {} classes but {} has {}", cfg.num_classes,
@@ -439,6 +443,13 @@ TrainReport train(const TrainOptions& o) {
                    "change; give --seed {}",
                    last_path, resumed_meta["seed"].get<uint64_t>(), o.seed,
                    resumed_meta["seed"].get<uint64_t>());
+    // The scene set fixes the data order: a resume on other scenes is refused
+    // (a checkpoint without the field was trained on every scene).
+    const int was = resumed_meta.value("min_instances", 0);
+    PPRNET_CHECK(was == o.samples.min_instances,
+                 "--resume: {} was trained with --min-instances {}, not {}: the scenes and "
+                 "their order would change; give --min-instances {}",
+                 last_path, was, o.samples.min_instances, was);
     if (chief) log::info("resuming {} at step {}", last_path, step);
   } else if (init) {
     // Weights only; a fresh schedule. A checkpoint with another number of
@@ -487,6 +498,7 @@ TrainReport train(const TrainOptions& o) {
                       {"world_size", W}, {"seed", o.seed}, {"config", model::to_json(cfg)},
                       {"class_balance", o.class_balance}, {"size_norm", o.size_norm},
                       {"visibility_power", o.visibility_power},
+                      {"min_instances", o.samples.min_instances},
                       {"scenes", n}, {"steps_per_epoch", steps_per_epoch}};
     io::write_json_file((run / "options.json").string(), opts_json);
   }
@@ -504,6 +516,7 @@ TrainReport train(const TrainOptions& o) {
                 {"classes", class_meta},
                 {"data", data_json}, {"preset", cfg.preset}, {"seed", o.seed},
                 {"world_size", W}, {"tiles", o.samples.tiles},
+                {"min_instances", o.samples.min_instances},
                 {"tile_margin", train_set.tile_margin()}};
   };
 
