@@ -14,6 +14,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <map>
 #include <memory>
@@ -31,6 +32,7 @@ struct EvalCliOptions {
   bool skip_missing = false;
   bool breakdown = false;
   std::string plot;
+  std::string against;  ///< another results folder on the same scenes (paired comparison)
 };
 
 /// --breakdown: where the AP is lost, at the best-F1 threshold and with
@@ -96,6 +98,43 @@ nlohmann::json add_interval(const pprnet::eval::ApInterval& iv, const std::strin
           {"units", units}};
 }
 
+/// --against: this results folder (A) against another (B) on the same
+/// scenes, by the paired bootstrap of piles (eval/interval.h, ap_difference).
+nlohmann::json add_difference(const std::vector<pprnet::eval::ApDifference>& ds,
+                              const std::string& what, const std::string& against,
+                              std::string& text) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (const auto& d : ds)
+    rows.push_back({{"min_instances", d.lo}, {"max_instances", d.hi}, {"scenes", d.scenes},
+                    {"units", d.units}, {"a", d.a}, {"b", d.b}, {"diff", d.diff},
+                    {"low", d.low}, {"high", d.high}, {"std_error", d.std_error},
+                    {"share_a_better", d.share_a_better}, {"replicates", d.replicates},
+                    {"level", d.level}});
+  const auto& all = ds.front();
+  text += fmt::format("Against {}: {} {:.4f} vs {:.4f}, difference {:+.4f}", against, what, all.a,
+                      all.b, all.diff);
+  if (all.replicates > 0)
+    text += fmt::format(", {:.0f} % interval {:+.4f} to {:+.4f} (standard error {:.4f}) over {} "
+                        "piles (paired bootstrap, {} draws of piles, both scored on each; these "
+                        "results higher in {:.0f} % of them)\n",
+                        100 * all.level, all.low, all.high, all.std_error, all.units,
+                        all.replicates, 100 * all.share_a_better);
+  else
+    text += " (one pile: no interval)\n";
+  if (ds.size() > 1) {
+    std::string line = "  difference by scene size (instances):";
+    for (size_t k = 1; k < ds.size(); ++k) {
+      const auto& d = ds[k];
+      // A difference that rounds to 0 prints as +0.000, not −0.000.
+      auto f = [](double x) { return fmt::format("{:+.3f}", std::abs(x) < 5e-4 ? 0.0 : x); };
+      line += fmt::format(" {}–{} {}", d.lo, d.hi, f(d.diff));
+      if (d.replicates > 0) line += fmt::format(" ({} to {})", f(d.low), f(d.high));
+    }
+    text += line + "\n";
+  }
+  return {{"results", against}, {"statistic", what}, {"by_size", rows}};
+}
+
 void run_eval(const EvalCliOptions& o) {
   using namespace pprnet;
   // --poseutils: one FILE (single class, class fields ignored) or CLASS=FILE pairs.
@@ -134,6 +173,11 @@ void run_eval(const EvalCliOptions& o) {
   const auto scenes = eval::load_scenes(
       o.gt_dir, o.results_dir,
       o.skip_missing ? eval::MissingResults::Skip : eval::MissingResults::EmptyScene);
+  std::vector<pprnet::eval::SceneInput> other;
+  if (!o.against.empty())
+    other = eval::load_scenes(
+        o.gt_dir, o.against,
+        o.skip_missing ? eval::MissingResults::Skip : eval::MissingResults::EmptyScene);
   const double load_s = t_load.s();
 
   const Stopwatch t_eval;
@@ -155,6 +199,10 @@ void run_eval(const EvalCliOptions& o) {
     }
     j["ap_interval"] = add_interval(eval::ap_interval(r), "Mean per-class AP", text);
     j["ap_by_size"] = add_by_size(eval::ap_by_scene_size(r), "Mean per-class AP", text);
+    if (!o.against.empty())
+      j["against"] = add_difference(
+          eval::ap_difference(r, eval::evaluate_multiclass(other, per_class, o.eval)),
+          "mean per-class AP", o.against, text);
     title = fmt::format("Mean precision-recall curves, mean AP = {:.4f}", r.ap);
   } else {
     const auto r = eval::evaluate(scenes, single, o.eval);
@@ -164,6 +212,9 @@ void run_eval(const EvalCliOptions& o) {
       j["breakdown"] = add_breakdown(scenes, single, o.eval, r.f1_score_threshold, "", text);
     j["ap_interval"] = add_interval(eval::ap_interval(r), "AP", text);
     j["ap_by_size"] = add_by_size(eval::ap_by_scene_size(r), "AP", text);
+    if (!o.against.empty())
+      j["against"] = add_difference(eval::ap_difference(r, eval::evaluate(other, single, o.eval)),
+                                    "AP", o.against, text);
     series.push_back({"mean", r.mean_curve});
     title = fmt::format("Mean precision-recall curve, AP = {:.4f}", r.ap);
   }
@@ -219,6 +270,11 @@ void setup(CLI::App& root) {
                 "Also say where the AP is lost: false positives (orientation, duplicate, "
                 "position, background) and missed parts by cause, at the best-F1 threshold "
                 "and with every result (a diagnostic, docs/evaluation.md)");
+  cmd->add_option("--against", o->against,
+                  "Another results folder on the same ground truth (another model or setting): "
+                  "also print --results minus it, overall and by scene size, with a paired "
+                  "bootstrap interval over the piles")
+      ->check(CLI::ExistingDirectory);
   cmd->add_flag("--json", o->json, "Print one JSON object instead of the table");
   cmd->add_flag("--curve", o->curve_in_json, "With --json: include the mean PR curve");
   cmd->add_flag("--all-scenes", o->all_scenes, "List every scene in the table (default: 40)");

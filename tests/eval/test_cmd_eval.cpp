@@ -15,6 +15,7 @@
 
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -110,6 +111,45 @@ void check_cmd_eval(const fs::path& dir, const nlohmann::json& ref, size_t scene
     EXPECT_NEAR(j["ap_by_size"][i]["ap"].get<double>(), bins[i].ap, 1e-12);
   }
   EXPECT_EQ(t.out.find("by scene size") != std::string::npos, bins.size() >= 2) << t.out;
+  // --against: these results minus others on the same scenes (here each
+  // scene's best-scored result dropped), the library's paired difference.
+  {
+    const fs::path other = dir.parent_path() / (dir.filename().string() + "_against");
+    fs::remove_all(other);
+    fs::create_directories(other);
+    for (const auto& f : fs::directory_iterator(dir / "results")) {
+      auto res = pprnet::io::read_results(f.path().string());
+      if (!res.empty())
+        res.erase(std::max_element(res.begin(), res.end(),
+                                   [](const auto& x, const auto& y) { return x.score < y.score; }));
+      pprnet::io::write_results((other / f.path().filename()).string(), res);
+    }
+    const auto lib = pprnet::eval::ap_difference(
+        pprnet::eval::evaluate(scenes_in, pu),
+        pprnet::eval::evaluate(pprnet::eval::load_scenes((dir / "gt").string(), other.string()), pu));
+    const Proc a = run(base + " --json --against " + other.string());
+    ASSERT_EQ(a.status, 0) << a.out;
+    const auto ja = nlohmann::json::parse(a.out.substr(a.out.find('{')));
+    ASSERT_TRUE(ja.contains("against")) << a.out;
+    ASSERT_EQ(ja["against"]["by_size"].size(), lib.size());
+    for (size_t i = 0; i < lib.size(); ++i) {
+      EXPECT_NEAR(ja["against"]["by_size"][i]["diff"].get<double>(), lib[i].diff, 1e-12);
+      EXPECT_NEAR(ja["against"]["by_size"][i]["low"].get<double>(), lib[i].low, 1e-12);
+    }
+    EXPECT_NEAR(lib[0].a, ref["AP"].get<double>(), 1e-12);
+    const Proc at = run(base + " --against " + other.string());
+    EXPECT_EQ(at.status, 0);
+    EXPECT_NE(at.out.find(fmt::format("difference {:+.4f}", lib[0].diff)), std::string::npos)
+        << at.out;
+    // Results of one scene fewer (--skip-missing-results leaves it out of
+    // the other set only): one error naming the scene, exit 1.
+    const auto first = fs::directory_iterator(other)->path();
+    fs::remove(first);
+    const Proc bad = run(base + " --skip-missing-results --against " + other.string());
+    EXPECT_EQ(bad.status, 1) << bad.out;
+    EXPECT_NE(bad.out.find(first.stem().string()), std::string::npos) << bad.out;
+    fs::remove_all(other);
+  }
   const Proc bt = run(base + " --breakdown");
   EXPECT_EQ(bt.status, 0);
   EXPECT_NE(bt.out.find("Where the AP is lost, every result:"), std::string::npos) << bt.out;

@@ -241,3 +241,103 @@ TEST(ApInterval, BadOptionsAreRefused) {
   o.level = 0;
   EXPECT_THROW(ap_interval(r, o), Error);
 }
+
+namespace {
+
+/// `scenes` with the first result of every scene moved 10 cm off (a miss):
+/// worse on every scene that has a result.
+std::vector<SceneInput> worse(std::vector<SceneInput> scenes) {
+  for (auto& s : scenes)
+    if (!s.results.empty()) s.results.front().T_world_obj.t.x() += 0.1;
+  return scenes;
+}
+
+}  // namespace
+
+// The paired difference: its point values are evaluate()'s, a set against
+// itself moves nothing, a set worse on every scene is worse in every draw,
+// and pairing gives a tighter interval than the two intervals side by side.
+TEST(ApDifference, IsThePairedBootstrapOfTheSamePiles) {
+  std::mt19937 rng(21);
+  const PoseUtils pu = plain_pu();
+  const auto scenes = piles_dataset(rng, 6, 12, {0.95, 0.4, 0.7});
+  const EvalResult a = evaluate(scenes, pu);
+  const EvalResult b = evaluate(worse(scenes), pu);
+  const auto d = ap_difference(a, b, {}, 5);
+  // Every scene, then 1–5, 6–10, 11–15 (sizes 3…14).
+  ASSERT_EQ(d.size(), 4u);
+  EXPECT_EQ(d[0].scenes, 72);
+  EXPECT_EQ(d[0].units, 6);
+  EXPECT_NEAR(d[0].a, a.ap, 1e-12);
+  EXPECT_NEAR(d[0].b, b.ap, 1e-12);
+  EXPECT_NEAR(d[0].diff, a.ap - b.ap, 1e-12);
+  const auto bins_a = ap_by_scene_size(a, 5), bins_b = ap_by_scene_size(b, 5);
+  for (size_t k = 1; k < d.size(); ++k) {
+    EXPECT_EQ(d[k].lo, bins_a[k - 1].lo);
+    EXPECT_EQ(d[k].scenes, bins_a[k - 1].scenes);
+    EXPECT_NEAR(d[k].a, bins_a[k - 1].ap, 1e-12) << d[k].lo;
+    EXPECT_NEAR(d[k].b, bins_b[k - 1].ap, 1e-12) << d[k].lo;
+    EXPECT_LE(d[k].low, d[k].diff);
+    EXPECT_GE(d[k].high, d[k].diff);
+  }
+  // Worse on every scene: A higher in (nearly) every draw, the interval above 0.
+  EXPECT_GT(d[0].diff, 0);
+  EXPECT_GT(d[0].low, 0);
+  EXPECT_GT(d[0].share_a_better, 0.99);
+  EXPECT_EQ(d[0].replicates, 2000);
+  // Pairing: the piles' own spread cancels, so the difference's standard
+  // error is well under that of two independent intervals.
+  const ApInterval ia = ap_interval(a), ib = ap_interval(b);
+  EXPECT_LT(d[0].std_error,
+            0.5 * std::sqrt(ia.std_error * ia.std_error + ib.std_error * ib.std_error));
+  // A against itself: zero, with no spread, never higher.
+  for (const auto& s : ap_difference(a, a)) {
+    EXPECT_EQ(s.diff, 0);
+    EXPECT_EQ(s.low, 0);
+    EXPECT_EQ(s.high, 0);
+    EXPECT_EQ(s.share_a_better, 0);
+  }
+  // Deterministic in the seed; swapping the sides negates.
+  const auto again = ap_difference(a, b, {}, 5);
+  EXPECT_EQ(again[0].low, d[0].low);
+  const auto swapped = ap_difference(b, a, {}, 5);
+  EXPECT_NEAR(swapped[0].diff, -d[0].diff, 1e-12);
+  EXPECT_NEAR(swapped[0].high, -d[0].low, 1e-12);
+}
+
+TEST(ApDifference, SeveralClassesUseTheClassMean) {
+  std::mt19937 rng(9);
+  const std::map<int, PoseUtils> pus = {{0, plain_pu()}, {1, plain_pu(0.02)}, {2, plain_pu()}};
+  const auto scenes = piles_dataset(rng, 4, 6, {0.9, 0.5}, 3);
+  const auto a = evaluate_multiclass(scenes, pus);
+  const auto b = evaluate_multiclass(worse(scenes), pus);
+  const auto d = ap_difference(a, b);
+  ASSERT_FALSE(d.empty());
+  EXPECT_NEAR(d[0].diff, a.ap - b.ap, 1e-12);
+  EXPECT_EQ(d[0].units, 4);
+}
+
+TEST(ApDifference, OtherScenesAreRefusedNamingOne) {
+  std::mt19937 rng(4);
+  const PoseUtils pu = plain_pu();
+  const auto scenes = piles_dataset(rng, 2, 4, {0.8});
+  const EvalResult a = evaluate(scenes, pu);
+  auto fewer = scenes;
+  fewer.pop_back();
+  auto message = [&](const std::vector<SceneInput>& other) {
+    try {
+      ap_difference(a, evaluate(other, pu));
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("<no error>");
+  };
+  EXPECT_NE(message(fewer).find(scenes.back().name), std::string::npos) << message(fewer);
+  auto other_gt = scenes;
+  other_gt[1].gt.pop_back();  // the same name, another ground truth
+  EXPECT_NE(message(other_gt).find(scenes[1].name), std::string::npos) << message(other_gt);
+  IntervalOptions o;
+  o.replicates = 5;
+  EXPECT_THROW(ap_difference(a, a, o), Error);
+  EXPECT_THROW(ap_difference(a, a, {}, 0), Error);
+}

@@ -77,6 +77,34 @@ struct SizeBin {
 std::vector<SizeBin> ap_by_scene_size(const EvalResult& r, int width = 10);
 std::vector<SizeBin> ap_by_scene_size(const MultiClassEvalResult& r, int width = 10);
 
+/// Two sets of results on the same scenes (two models, two settings): how
+/// much better A is than B on other piles of the same kind. The paired
+/// bootstrap: each replicate draws the piles once and scores both on the
+/// drawn scenes, so what the piles share (an easy pile is easy for both)
+/// cancels in the difference — far tighter than comparing two intervals.
+struct ApDifference {
+  int lo = 0, hi = 0;    ///< the scenes' instance counts (inclusive; 0…max: all)
+  int scenes = 0;        ///< scenes in that range
+  double a = 0, b = 0;   ///< each one's statistic on those scenes
+  double diff = 0;       ///< a − b
+  double low = 0, high = 0;  ///< interval of a − b (= diff when units < 2)
+  double std_error = 0;
+  double share_a_better = 0;  ///< replicates with a − b > 0 (0 when units < 2)
+  double level = 0.95;
+  int replicates = 0;
+  int units = 0;  ///< piles with a scene in the range
+};
+
+/// A − B on every scene (lo = 0, hi = the largest count) and on each size
+/// bin of `width` (as ap_by_scene_size), each with its paired interval.
+/// Both must be of the same scenes (names; the ground truth is the
+/// caller's to share) — else pprnet::Error names a scene that differs.
+std::vector<ApDifference> ap_difference(const EvalResult& a, const EvalResult& b,
+                                        const IntervalOptions& options = {}, int width = 10);
+std::vector<ApDifference> ap_difference(const MultiClassEvalResult& a,
+                                        const MultiClassEvalResult& b,
+                                        const IntervalOptions& options = {}, int width = 10);
+
 /// The mean-curve AP of r's scenes weighted by `weights` (one per scene, ≥ 0;
 /// a scene of weight 2 counts as two copies; all-ones gives r.ap). Returns
 /// NaN when every weight is 0.
