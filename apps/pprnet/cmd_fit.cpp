@@ -71,6 +71,7 @@ struct Args {
   double lr = 1e-3;
   double round_minutes = 10;
   double class_balance = 0;  ///< train --class-balance (a mixed bin's small parts)
+  int min_instances = 0;     ///< train --min-instances (the fuller training heaps only)
   std::string rotation;      ///< train --rotation ("" = the preset's, Euler angles)
   bool confidence_head = false;  ///< train --confidence-head; tune then picks confidence_select
   std::string point_features;    ///< train --point-features ("" = none)
@@ -215,6 +216,7 @@ json Fit::config() const {
   // Only when set, so that fits started before the option existed resume.
   if (a_.eval_every > 0) c["eval_state_every"] = a_.eval_every;
   if (a_.class_balance > 0) c["class_balance"] = a_.class_balance;
+  if (a_.min_instances > 0) c["min_instances"] = a_.min_instances;
   if (!a_.rotation.empty()) c["rotation"] = a_.rotation;
   if (a_.confidence_head) c["confidence_head"] = true;
   if (!a_.point_features.empty()) c["point_features"] = a_.point_features;
@@ -599,6 +601,8 @@ void Fit::stage_train() {
                                  "--seed", std::to_string(a_.seed)};
       if (a_.class_balance > 0)
         x.insert(x.end(), {"--class-balance", fmt::format("{}", a_.class_balance)});
+      if (a_.min_instances > 0)
+        x.insert(x.end(), {"--min-instances", std::to_string(a_.min_instances)});
       if (!a_.rotation.empty()) x.insert(x.end(), {"--rotation", a_.rotation});
       if (a_.confidence_head) x.push_back("--confidence-head");
       if (!a_.point_features.empty()) x.insert(x.end(), {"--point-features", a_.point_features});
@@ -943,6 +947,9 @@ void Fit::stage_card() {
       (a_.init_from.empty() ? "" : fmt::format(", started from `{}`", a_.init_from)) +
           (a_.class_balance > 0 ? fmt::format(", class balance α = {}", a_.class_balance)
                                 : std::string()) +
+          (a_.min_instances > 0
+               ? fmt::format(", trained on the heaps of {} or more parts only", a_.min_instances)
+               : std::string()) +
           (a_.rotation.empty() ? std::string()
                                : fmt::format(", rotation output `{}`", a_.rotation)) +
           (a_.confidence_head ? ", with the PPR-Net++ confidence head" : "") +
@@ -973,6 +980,10 @@ void Fit::run() {
   PPRNET_CHECK(a_.eval_every < 0 || a_.max_instances % a_.eval_every == 0,
                "fit: --eval-state-every {} does not divide --max-instances {}", a_.eval_every,
                a_.max_instances);
+  PPRNET_CHECK(a_.min_instances <= a_.max_instances,
+               "fit: --min-instances {} is above --max-instances {}: no training heap would "
+               "hold that many parts",
+               a_.min_instances, a_.max_instances);
   out_ = a_.out;
   work_ = a_.work.empty() ? fs::path("work") / "fit" / out_.filename() : fs::path(a_.work);
   load_or_init();
@@ -1037,6 +1048,12 @@ void setup(CLI::App& root) {
                   "train --class-balance: weigh a mixed bin's classes by (mean / own point "
                   "count)^α (0 = the paper)")
       ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  cmd->add_option("--min-instances", a->min_instances,
+                  "train --min-instances: train on the training heaps of at least this many "
+                  "parts only (the fuller states of each pile; 0 = all); validation and test "
+                  "keep every state")
+      ->check(CLI::Range(0, 1 << 20))
       ->capture_default_str();
   cmd->add_flag("--confidence-head", a->confidence_head,
                 "train --confidence-head (PPR-Net++); tune then also picks the fraction of "

@@ -11,7 +11,7 @@ trap 'kill -9 -- -$(cat "$T/pgid" 2>/dev/null) 2>/dev/null || true; rm -rf "$T"'
 fail() { echo "FAIL: $*" >&2; exit 1; }
 ARGS=(fit --part hex_nut --out "$T/model" --work "$T/work" --train-scenes 12 --val-scenes 3
       --test-scenes 8 --max-instances 6 --hours 0.04 --round-minutes 1 --no-icp --ranks 1
-      --eval-state-every 2 --confidence-head --rotation 6d)
+      --eval-state-every 2 --min-instances 2 --confidence-head --rotation 6d)
 
 # 1. Start, kill the whole process group once the first training round has
 #    written a checkpoint.
@@ -105,6 +105,17 @@ fi
 grep -q -- "--point-votes.*--dataset" "$T/err8" || fail "the refusal does not say why: $(cat "$T/err8")"
 [ ! -e "$T/one.json" ] || fail "a results file was written despite the refusal"
 
+# --min-instances 2: the rounds trained on the heaps of two parts or more only
+# (of 6-part cycles: states 2…6), the card says so.
+grep -q '"min_instances": 2' "$T/work/run/options.json" || fail "the rounds did not get --min-instances: $(cat "$T/work/run/options.json")"
+N=0
+for f in "$T"/work/train/gt/*.json; do
+  [ "$(grep -o '"segmentation_id"' "$f" | wc -l)" -ge 2 ] && N=$((N + 1))
+done
+[ "$N" -gt 0 ] && [ "$N" -lt 12 ] || fail "expected some but not all of the 12 training heaps to hold 2+ parts ($N)"
+grep -q "\"scenes\": $N," "$T/work/run/options.json" || fail "the rounds trained on other than the $N heaps of 2+ parts: $(cat "$T/work/run/options.json")"
+grep -q "heaps of 2 or more parts only" "$T/model/README.md" || fail "the card does not say --min-instances"
+
 # 3. A changed option is refused, naming it; the finished fit is untouched.
 if "$EXE" "${ARGS[@]}" --seed 7 > "$T/out3" 2> "$T/err3"; then
   fail "a changed --seed was accepted"
@@ -131,4 +142,15 @@ if "$EXE" "${NOSTRIDE[@]}" > "$T/out9" 2> "$T/err9"; then fail "a fit without --
 grep -q "eval_state_every" "$T/err9" || fail "the refusal does not name eval_state_every: $(cat "$T/err9")"
 if "$EXE" "${NOSTRIDE[@]}" --eval-state-every 3 > "$T/out10" 2> "$T/err10"; then fail "a changed --eval-state-every was accepted"; fi
 grep -q "eval_state_every" "$T/err10" || fail "the refusal does not name eval_state_every: $(cat "$T/err10")"
+MININ=()
+skip=0
+for a in "${ARGS[@]}"; do
+  if [ "$skip" = 1 ]; then skip=0; continue; fi
+  if [ "$a" = --min-instances ]; then skip=1; continue; fi
+  MININ+=("$a")
+done
+if "$EXE" "${MININ[@]}" --min-instances 3 > "$T/out11" 2> "$T/err11"; then fail "a changed --min-instances was accepted"; fi
+grep -q "min_instances" "$T/err11" || fail "the refusal does not name min_instances: $(cat "$T/err11")"
+if "$EXE" "${MININ[@]}" --min-instances 7 --out "$T/m7" --work "$T/w7" > "$T/out12" 2> "$T/err12"; then fail "--min-instances above --max-instances was accepted"; fi
+grep -q -- "--min-instances 7 is above --max-instances 6" "$T/err12" || fail "the refusal does not say why: $(cat "$T/err12")"
 echo "fit_resume: ok"
