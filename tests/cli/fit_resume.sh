@@ -151,6 +151,16 @@ for a in "${ARGS[@]}"; do
 done
 if "$EXE" "${MININ[@]}" --min-instances 3 > "$T/out11" 2> "$T/err11"; then fail "a changed --min-instances was accepted"; fi
 grep -q "min_instances" "$T/err11" || fail "the refusal does not name min_instances: $(cat "$T/err11")"
-if "$EXE" "${MININ[@]}" --min-instances 7 --out "$T/m7" --work "$T/w7" > "$T/out12" 2> "$T/err12"; then fail "--min-instances above --max-instances was accepted"; fi
+# Above --max-instances: refused before anything is written (a new fit).
+M7=()
+for a in "${MININ[@]}"; do
+  case "$a" in
+    "$T/model") M7+=("$T/m7") ;;
+    "$T/work") M7+=("$T/w7") ;;
+    *) M7+=("$a") ;;
+  esac
+done
+if "$EXE" "${M7[@]}" --min-instances 7 > "$T/out12" 2> "$T/err12"; then fail "--min-instances above --max-instances was accepted"; fi
+[ ! -e "$T/w7" ] || fail "a refused fit wrote its work folder"
 grep -q -- "--min-instances 7 is above --max-instances 6" "$T/err12" || fail "the refusal does not say why: $(cat "$T/err12")"
 echo "fit_resume: ok"
