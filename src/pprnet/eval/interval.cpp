@@ -168,6 +168,32 @@ std::map<std::string, int> scene_sizes(const std::vector<const EvalResult*>& res
   return size;
 }
 
+/// The size bins of `width` (1…width, width+1…2·width, …; a scene with
+/// none goes with the first, whose range then starts at 0) that hold a
+/// scene, in order, with their scene counts: inclusive instance ranges.
+struct SizeRange {
+  int lo = 0, hi = 0, scenes = 0;
+};
+std::vector<SizeRange> size_ranges(const std::map<std::string, int>& size, int width) {
+  std::map<int, int> scenes_in;  // bin → scenes
+  bool has_empty = false;
+  for (const auto& [name, n] : size) {
+    ++scenes_in[n <= 0 ? 0 : (n - 1) / width];
+    has_empty |= n <= 0;
+  }
+  std::vector<SizeRange> out;
+  for (const auto& [b, count] : scenes_in)
+    out.push_back({b == 0 && has_empty ? 0 : b * width + 1, (b + 1) * width, count});
+  return out;
+}
+
+/// Scene index by name (the order of `size`) for Statistic.
+std::map<std::string, size_t> index_of_names(const std::map<std::string, int>& size) {
+  std::map<std::string, size_t> index;
+  for (const auto& [name, n] : size) index.emplace(name, index.size());
+  return index;
+}
+
 std::vector<ApDifference> difference_of(const std::vector<const EvalResult*>& a,
                                         const std::vector<const EvalResult*>& b,
                                         const IntervalOptions& o, int width) {
@@ -191,32 +217,20 @@ std::vector<ApDifference> difference_of(const std::vector<const EvalResult*>& a,
   }
   PPRNET_CHECK(a.size() == b.size(), "ap_difference: {} classes against {}", a.size(), b.size());
   // Weights by scene: index scenes by name (the same for both).
-  std::map<std::string, size_t> scene_index;
+  const auto scene_index = index_of_names(size);
   std::vector<int> scene_size;
-  for (const auto& [name, n] : size) {
-    scene_index.emplace(name, scene_size.size());
-    scene_size.push_back(n);
-  }
+  for (const auto& [name, n] : size) scene_size.push_back(n);
   const Units units = units_of(a);
   std::vector<size_t> unit_of_scene(scene_size.size());
   for (const auto& [name, i] : scene_index) unit_of_scene[i] = units.unit_of_name.at(name);
   Statistic stat_a(a, scene_index), stat_b(b, scene_index);
 
   // The ranges: every scene, then each size bin that holds one.
-  auto bin_of = [&](int n) { return n <= 0 ? 0 : (n - 1) / width; };
   std::vector<std::pair<int, int>> ranges;  // inclusive instance counts
-  int largest = 0;
-  bool has_empty = false;
-  std::map<int, int> bins;
-  for (int n : scene_size) {
-    largest = std::max(largest, n);
-    has_empty |= n <= 0;
-    ++bins[bin_of(n)];
-  }
-  ranges.push_back({0, largest});
+  ranges.push_back({0, *std::max_element(scene_size.begin(), scene_size.end())});
+  const auto bins = size_ranges(size, width);
   if (bins.size() >= 2)
-    for (const auto& [k, count] : bins)
-      ranges.push_back({k == 0 && has_empty ? 0 : k * width + 1, (k + 1) * width});
+    for (const auto& r : bins) ranges.push_back({r.lo, r.hi});
 
   std::mt19937_64 rng(o.seed);
   std::vector<ApDifference> out;
@@ -275,40 +289,13 @@ std::vector<SizeBin> by_size(const std::vector<const EvalResult*>& results, int 
   PPRNET_CHECK(width >= 1, "ap_by_scene_size: bin width must be >= 1, got {}", width);
   const auto size = scene_sizes(results);
   PPRNET_CHECK(!size.empty(), "ap_by_scene_size: no scene");
-  auto bin_of = [&](int n) { return n <= 0 ? 0 : (n - 1) / width; };
-  std::map<int, int> scenes_in;  // bin → scenes
-  bool has_empty = false;
-  for (const auto& [name, n] : size) {
-    ++scenes_in[bin_of(n)];
-    has_empty |= n <= 0;
-  }
-  // Per class: its curve steps and each scene's bin (the same for every bin).
-  std::vector<CurveSteps> steps;
-  std::vector<std::vector<int>> bins;
-  for (const EvalResult* r : results) {
-    steps.push_back(detail::curve_steps(r->scenes, r->mean_curve.score));
-    bins.emplace_back();
-    for (const auto& s : r->scenes) bins.back().push_back(bin_of(size.at(s.name)));
-  }
+  Statistic statistic(results, index_of_names(size));
   std::vector<SizeBin> out;
-  std::vector<double> P, R, w;
-  for (const auto& [b, count] : scenes_in) {
-    double sum = 0;
-    int classes = 0;
-    for (size_t c = 0; c < results.size(); ++c) {
-      w.assign(bins[c].size(), 0.0);
-      for (size_t i = 0; i < w.size(); ++i) w[i] = bins[c][i] == b;
-      const double ap = steps_ap(steps[c], w, P, R);
-      if (std::isnan(ap)) continue;
-      sum += ap;
-      ++classes;
-    }
-    SizeBin sb;
-    sb.lo = b == 0 && has_empty ? 0 : b * width + 1;
-    sb.hi = (b + 1) * width;
-    sb.scenes = count;
-    sb.ap = classes > 0 ? sum / classes : std::numeric_limits<double>::quiet_NaN();
-    out.push_back(sb);
+  std::vector<double> w(size.size());
+  for (const auto& r : size_ranges(size, width)) {
+    size_t i = 0;
+    for (const auto& [name, n] : size) w[i++] = n >= r.lo && n <= r.hi;
+    out.push_back({r.lo, r.hi, r.scenes, statistic(w)});
   }
   return out;
 }
