@@ -131,24 +131,25 @@ if "$EXE" "${NOHEAD[@]}" > "$T/out8" 2> "$T/err8"; then fail "a fit without --co
 grep -q "confidence_head" "$T/err8" || fail "the refusal does not name confidence_head: $(cat "$T/err8")"
 # A stride given is part of the fit, as the other options: a resume without it
 # or with another is refused, naming it.
-NOSTRIDE=()
-skip=0
-for a in "${ARGS[@]}"; do
-  if [ "$skip" = 1 ]; then skip=0; continue; fi
-  if [ "$a" = --eval-state-every ]; then skip=1; continue; fi
-  NOSTRIDE+=("$a")
-done
+# without OPTION ARG...: the arguments less OPTION and its value, in DROPPED.
+without() {
+  local opt=$1 skip=0 a
+  shift
+  DROPPED=()
+  for a in "$@"; do
+    if [ "$skip" = 1 ]; then skip=0; continue; fi
+    if [ "$a" = "$opt" ]; then skip=1; continue; fi
+    DROPPED+=("$a")
+  done
+}
+without --eval-state-every "${ARGS[@]}"
+NOSTRIDE=("${DROPPED[@]}")
 if "$EXE" "${NOSTRIDE[@]}" > "$T/out9" 2> "$T/err9"; then fail "a fit without --eval-state-every resumed one with it"; fi
 grep -q "eval_state_every" "$T/err9" || fail "the refusal does not name eval_state_every: $(cat "$T/err9")"
 if "$EXE" "${NOSTRIDE[@]}" --eval-state-every 3 > "$T/out10" 2> "$T/err10"; then fail "a changed --eval-state-every was accepted"; fi
 grep -q "eval_state_every" "$T/err10" || fail "the refusal does not name eval_state_every: $(cat "$T/err10")"
-MININ=()
-skip=0
-for a in "${ARGS[@]}"; do
-  if [ "$skip" = 1 ]; then skip=0; continue; fi
-  if [ "$a" = --min-instances ]; then skip=1; continue; fi
-  MININ+=("$a")
-done
+without --min-instances "${ARGS[@]}"
+MININ=("${DROPPED[@]}")
 if "$EXE" "${MININ[@]}" --min-instances 3 > "$T/out11" 2> "$T/err11"; then fail "a changed --min-instances was accepted"; fi
 grep -q "min_instances" "$T/err11" || fail "the refusal does not name min_instances: $(cat "$T/err11")"
 # Above --max-instances: refused before anything is written (a new fit).
