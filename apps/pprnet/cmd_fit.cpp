@@ -32,6 +32,7 @@
 #include "pprnet/io/json_io.h"
 #include "pprnet/draw/curve_plot.h"
 #include "pprnet/infer/settings_json.h"
+#include "pprnet/model/checkpoint_config.h"
 #include "pprnet/model/net_config.h"
 
 #include <fmt/format.h>
@@ -66,7 +67,13 @@ struct Args {
   double hours = 2.0;
   int train_scenes = 600, val_scenes = 60, test_scenes = 100, max_instances = 60;
   uint64_t seed = 31;
-  std::string preset = "fast", physics = "default", init_from;
+  /// The network preset. Default `wide` since session 28: at equal wall time
+  /// it was ahead of `fast` for the T-pipe and the L-bracket (docs/training.md,
+  /// "Which preset"). Not given (preset_given false), a fit resumed in a
+  /// folder keeps the folder's preset, and a fit --init-from a checkpoint
+  /// takes that network's (the weights decide the width).
+  std::string preset = "wide", physics = "default", init_from;
+  bool preset_given = false;
   int batch = 8, ranks = 0;
   double lr = 1e-3;
   double round_minutes = 10;
@@ -225,6 +232,17 @@ json Fit::config() const {
 
 void Fit::load_or_init() {
   const fs::path state = work_ / "fit.json";
+  if (!a_.init_from.empty()) {
+    // The weights decide the network: train --init-from builds the file's
+    // config whatever --preset says, so a --preset that differs is an error
+    // here, not a card naming the wrong network.
+    const std::string theirs = pprnet::model::read_checkpoint_config(a_.init_from).preset;
+    PPRNET_CHECK(!a_.preset_given || theirs == a_.preset,
+                 "fit: --preset {} but --init-from {} holds a `{}` network, whose width the "
+                 "training keeps; drop --preset (or give --preset {})",
+                 a_.preset, a_.init_from, theirs, theirs);
+    a_.preset = theirs;
+  }
   if (a_.restart && fs::exists(work_)) {
     std::fprintf(stderr, "fit: --restart: removing %s\n", work_.c_str());
     fs::remove_all(work_);
@@ -232,7 +250,16 @@ void Fit::load_or_init() {
   fs::create_directories(work_ / "logs");
   if (fs::exists(state)) {
     st_ = pprnet::io::read_json_file(state.string());
-    const json old = st_.value("config", json::object()), now = config();
+    const json old = st_.value("config", json::object());
+    if (!a_.preset_given && a_.init_from.empty() && old.contains("preset") &&
+        old["preset"].is_string() && old["preset"].get<std::string>() != a_.preset) {
+      // A folder started before `wide` became the default (or with another
+      // --preset): resumed without --preset, it keeps its own.
+      std::fprintf(stderr, "fit: %s was started with --preset %s: resuming it with that preset\n",
+                   work_.c_str(), old["preset"].get<std::string>().c_str());
+      a_.preset = old["preset"].get<std::string>();
+    }
+    const json now = config();
     for (const auto& [k, v] : now.items())
       PPRNET_CHECK(old.contains(k) && old[k] == v,
                    "fit: {} was started with {} = {}, not {}: the same options resume it "
@@ -553,8 +580,12 @@ void Fit::stage_train() {
   const int R = ranks();
   const int steps_per_epoch = std::max(1, a_.train_scenes / (a_.batch * R));
   // Time kept for tune + eval + card: predictions of the validation grid and
-  // of the test heaps (plain, ICP, no crop) at about 0.2 / 0.8 s per scene.
-  const double reserve = 120 + a_.val_scenes * 0.25 * 18 + a_.test_scenes * 1.5;
+  // of the test heaps (plain, ICP, no crop) at about 0.2 / 0.8 s per scene
+  // for the fast network; the wide one's network pass takes about twice as
+  // long (a wide bushing fit's tune + eval took 779 s against a fast
+  // network's reserve of 540, session 24), the paper's about three times.
+  const double slower = a_.preset == "paper" ? 3.0 : a_.preset == "fast" ? 1.0 : 2.0;
+  const double reserve = 120 + slower * (a_.val_scenes * 0.25 * 18 + a_.test_scenes * 1.5);
   st_["reserve_s"] = reserve;
   auto& rounds = st_["rounds"];
   int epochs_done = rounds.empty() ? 0 : rounds.back().value("epochs", 0);
@@ -607,10 +638,10 @@ void Fit::stage_train() {
       if (a_.confidence_head) x.push_back("--confidence-head");
       if (!a_.point_features.empty()) x.insert(x.end(), {"--point-features", a_.point_features});
       if (resume) x.push_back("--resume");
-      else {
+      else if (!a_.init_from.empty())  // the file's network (load_or_init)
+        x.insert(x.end(), {"--init-from", a_.init_from});
+      else
         x.insert(x.end(), {"--preset", a_.preset});
-        if (!a_.init_from.empty()) x.insert(x.end(), {"--init-from", a_.init_from});
-      }
       if (R > 1)
         x.insert(x.end(), {"--world-size", std::to_string(R), "--rank", std::to_string(k),
                            "--master", fmt::format("127.0.0.1:{}", port)});
@@ -1034,7 +1065,9 @@ void setup(CLI::App& root) {
   cmd->add_option("--seed", a->seed, "Training data seed (validation +1, test +2)")
       ->check(pprnet::cli::seed_check())
       ->capture_default_str();
-  cmd->add_option("--preset", a->preset, "Network preset")
+  cmd->add_option("--preset", a->preset,
+                  "Network preset (default wide; a resumed fit keeps its folder's, a fit "
+                  "--init-from takes the checkpoint's)")
       ->check(CLI::IsMember(pprnet::model::preset_names()))
       ->capture_default_str();
   cmd->add_option("--physics", a->physics, "generate --physics")->capture_default_str();
@@ -1075,6 +1108,7 @@ void setup(CLI::App& root) {
   cmd->add_flag("--restart", a->restart, "Remove the work folder and start over");
   cmd->callback([a, cmd] {
     Args x = *a;
+    x.preset_given = cmd->get_option("--preset")->count() > 0;
     for (const auto* o : cmd->get_options()) {
       if (o->count() == 0 || o->get_name() == "--help" || o->get_name() == "--restart") continue;
       for (const auto& v : o->results())

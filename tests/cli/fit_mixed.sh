@@ -57,4 +57,12 @@ grep -q '"optimizer": false' "$T/info.json" || fail "model.ckpt still carries th
 # Its one-line description says what the network reads besides xyz.
 "$EXE" model info "$T/model/model.ckpt" | grep -q "point features normals (64 neighbours)" \
   || fail "model info does not name the point features: $("$EXE" model info "$T/model/model.ckpt")"
+# The weights decide the width: the card names the washer's preset, and a
+# --preset that differs from the checkpoint's network is refused before
+# anything is written.
+grep -q 'Preset `fast`' "$T/model/README.md" || fail "the card does not name the --init-from network's preset"
+if "$EXE" fit --part hex_nut --out "$T/m2" --work "$T/w2" --init-from "$MODELS/washer/model.ckpt" \
+  --preset wide > "$T/out3" 2> "$T/err3"; then fail "--preset wide with a fast --init-from was accepted"; fi
+grep -q 'holds a `fast` network' "$T/err3" || fail "the refusal does not say why: $(cat "$T/err3")"
+[ ! -e "$T/w2" ] || fail "a refused fit wrote its work folder"
 echo "fit_mixed: ok"

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # pprnet fit, killed in the middle of its training, resumes where it stopped
 # and finishes with a card; the data are not generated twice; another option
-# against the same work folder is refused with the option named.
+# against the same work folder is refused with the option named. Started with
+# --preset fast and resumed without it, the fit keeps its folder's preset
+# (the default became wide in session 28); a new fit without it is wide.
 #
 #   tests/cli/fit_resume.sh PPRNET_EXE   (CTest: cli_fit_resume)
 set -euo pipefail
@@ -15,7 +17,7 @@ ARGS=(fit --part hex_nut --out "$T/model" --work "$T/work" --train-scenes 12 --v
 
 # 1. Start, kill the whole process group once the first training round has
 #    written a checkpoint.
-setsid "$EXE" "${ARGS[@]}" > "$T/out1" 2> "$T/err1" &
+setsid "$EXE" "${ARGS[@]}" --preset fast > "$T/out1" 2> "$T/err1" &
 pid=$!
 echo "$pid" > "$T/pgid"
 for _ in $(seq 1 600); do
@@ -32,6 +34,11 @@ grep -q '"stage": "train"' "$T/work/fit.json" || fail "killed outside the train 
 # 2. The same command resumes and finishes.
 "$EXE" "${ARGS[@]}" > "$T/out2" 2> "$T/err2" || fail "resumed fit failed: $(tail -5 "$T/err2")"
 grep -q "fit: resuming" "$T/err2" || fail "the second run did not resume: $(head -3 "$T/err2")"
+grep -q "was started with --preset fast: resuming it with that preset" "$T/err2" \
+  || fail "the resume without --preset did not say it keeps the folder's: $(head -3 "$T/err2")"
+grep -q 'Preset `fast`' "$T/model/README.md" || fail "the card does not name the folder's preset"
+"$EXE" model info --json "$T/model/model.ckpt" | grep -q '"preset": "fast"' \
+  || fail "the resumed fit trained another preset than its folder's"
 for f in model.ckpt README.md fit.json inference.json time-to-ap.png; do
   [ -s "$T/model/$f" ] || fail "missing $f"
 done
@@ -164,4 +171,19 @@ done
 if "$EXE" "${M7[@]}" --min-instances 7 > "$T/out12" 2> "$T/err12"; then fail "--min-instances above --max-instances was accepted"; fi
 [ ! -e "$T/w7" ] || fail "a refused fit wrote its work folder"
 grep -q -- "--min-instances 7 is above --max-instances 6" "$T/err12" || fail "the refusal does not say why: $(cat "$T/err12")"
+# Another --preset against the finished folder: refused, naming it.
+if "$EXE" "${ARGS[@]}" --preset wide > "$T/out13" 2> "$T/err13"; then fail "a changed --preset was accepted"; fi
+grep -q 'preset = "fast", not "wide"' "$T/err13" || fail "the refusal does not name the preset: $(cat "$T/err13")"
+# A new fit without --preset is a wide one (its state, written before the
+# data stage starts; the fit is stopped there).
+setsid "$EXE" "${M7[@]}" > "$T/out14" 2> "$T/err14" &
+pid=$!
+echo "$pid" > "$T/pgid"
+for _ in $(seq 1 300); do
+  [ -s "$T/w7/fit.json" ] && break
+  sleep 0.1
+done
+kill -9 -- "-$pid" 2>/dev/null || true
+wait "$pid" 2>/dev/null || true
+grep -q '"preset": "wide"' "$T/w7/fit.json" || fail "a new fit's default preset is not wide: $(head -c 400 "$T/w7/fit.json")"
 echo "fit_resume: ok"

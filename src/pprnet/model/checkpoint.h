@@ -17,6 +17,7 @@
 // Errors (pprnet::Error) name the file, and for a mismatch the tensor.
 #pragma once
 
+#include "pprnet/model/checkpoint_config.h"
 #include "pprnet/model/net_config.h"
 #include "pprnet/model/pprnet_net.h"
 
@@ -76,7 +77,6 @@ std::vector<std::string> init_matching_weights(const std::string& path, PPRNet& 
 /// cannot --resume one. Throws pprnet::Error naming the file.
 void export_weights(const std::string& in, const std::string& out);
 
-/// Only the saved config (cheap: no weights are copied).
-NetConfig read_checkpoint_config(const std::string& path);
+// read_checkpoint_config (only the saved config): pprnet/model/checkpoint_config.h.
 
 }  // namespace pprnet::model
