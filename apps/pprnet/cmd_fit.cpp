@@ -276,6 +276,10 @@ void Fit::load_or_init() {
     std::fprintf(stderr, "fit: resuming %s after %s (stage %s)\n", work_.c_str(),
                  hms(base_elapsed_).c_str(), st_.value("stage", "data").c_str());
   } else {
+    // The card's "Reproduce" names the preset even when it was a default
+    // (fit's or the --init-from network's), so that it stays true if the
+    // default changes again.
+    if (!a_.preset_given) a_.command += " --preset " + a_.preset;
     st_ = {{"version", 1}, {"config", config()}, {"elapsed_s", 0.0}, {"stage", "data"},
            {"rounds", json::array()}, {"stage_s", json::object()}, {"command", a_.command}};
   }

@@ -61,6 +61,8 @@ grep -q '"optimizer": false' "$T/info.json" || fail "model.ckpt still carries th
 # --preset that differs from the checkpoint's network is refused before
 # anything is written.
 grep -q 'Preset `fast`' "$T/model/README.md" || fail "the card does not name the --init-from network's preset"
+grep -q 'Reproduce: `pprnet fit .*--init-from .* --preset fast`' "$T/model/README.md" \
+  || fail "the card's command does not name the preset: $(grep Reproduce "$T/model/README.md")"
 if "$EXE" fit --part hex_nut --out "$T/m2" --work "$T/w2" --init-from "$MODELS/washer/model.ckpt" \
   --preset wide > "$T/out3" 2> "$T/err3"; then fail "--preset wide with a fast --init-from was accepted"; fi
 grep -q 'holds a `fast` network' "$T/err3" || fail "the refusal does not say why: $(cat "$T/err3")"
