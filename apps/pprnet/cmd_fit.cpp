@@ -279,7 +279,9 @@ void Fit::load_or_init() {
     // The card's "Reproduce" names the preset even when it was a default
     // (fit's or the --init-from network's), so that it stays true if the
     // default changes again.
-    if (!a_.preset_given) a_.command += " --preset " + a_.preset;
+    const auto names = pprnet::model::preset_names();  // (a custom network has none to give)
+    if (!a_.preset_given && std::find(names.begin(), names.end(), a_.preset) != names.end())
+      a_.command += " --preset " + a_.preset;
     st_ = {{"version", 1}, {"config", config()}, {"elapsed_s", 0.0}, {"stage", "data"},
            {"rounds", json::array()}, {"stage_s", json::object()}, {"command", a_.command}};
   }
