@@ -251,13 +251,13 @@ void Fit::load_or_init() {
   if (fs::exists(state)) {
     st_ = pprnet::io::read_json_file(state.string());
     const json old = st_.value("config", json::object());
-    if (!a_.preset_given && a_.init_from.empty() && old.contains("preset") &&
-        old["preset"].is_string() && old["preset"].get<std::string>() != a_.preset) {
+    const std::string was = old.value("preset", a_.preset);
+    if (!a_.preset_given && a_.init_from.empty() && was != a_.preset) {
       // A folder started before `wide` became the default (or with another
       // --preset): resumed without --preset, it keeps its own.
       std::fprintf(stderr, "fit: %s was started with --preset %s: resuming it with that preset\n",
-                   work_.c_str(), old["preset"].get<std::string>().c_str());
-      a_.preset = old["preset"].get<std::string>();
+                   work_.c_str(), was.c_str());
+      a_.preset = was;
     }
     const json now = config();
     for (const auto& [k, v] : now.items())

@@ -37,7 +37,8 @@ grep -q "fit: resuming" "$T/err2" || fail "the second run did not resume: $(head
 grep -q "was started with --preset fast: resuming it with that preset" "$T/err2" \
   || fail "the resume without --preset did not say it keeps the folder's: $(head -3 "$T/err2")"
 grep -q 'Preset `fast`' "$T/model/README.md" || fail "the card does not name the folder's preset"
-"$EXE" model info --json "$T/model/model.ckpt" | grep -q '"preset": "fast"' \
+"$EXE" model info --json "$T/model/model.ckpt" > "$T/info-preset.json" || fail "model info failed"
+grep -q '"preset": "fast"' "$T/info-preset.json" \
   || fail "the resumed fit trained another preset than its folder's"
 for f in model.ckpt README.md fit.json inference.json time-to-ap.png; do
   [ -s "$T/model/$f" ] || fail "missing $f"
