@@ -47,6 +47,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <memory>
 #include <set>
@@ -79,6 +80,11 @@ struct Args {
   double round_minutes = 10;
   double class_balance = 0;  ///< train --class-balance (a mixed bin's small parts)
   int min_instances = 0;     ///< train --min-instances (the fuller training heaps only)
+  /// train --visibility-power and --w-rotation; NaN = not given (train's
+  /// defaults, the paper's: γ 1, rotation weight 200). The L-bracket's recipe
+  /// (its card) is γ 0 and 400.
+  double visibility_power = std::numeric_limits<double>::quiet_NaN();
+  double w_rotation = std::numeric_limits<double>::quiet_NaN();
   std::string rotation;      ///< train --rotation ("" = the preset's, Euler angles)
   bool confidence_head = false;  ///< train --confidence-head; tune then picks confidence_select
   std::string point_features;    ///< train --point-features ("" = none)
@@ -224,6 +230,8 @@ json Fit::config() const {
   if (a_.eval_every > 0) c["eval_state_every"] = a_.eval_every;
   if (a_.class_balance > 0) c["class_balance"] = a_.class_balance;
   if (a_.min_instances > 0) c["min_instances"] = a_.min_instances;
+  if (!std::isnan(a_.visibility_power)) c["visibility_power"] = a_.visibility_power;
+  if (!std::isnan(a_.w_rotation)) c["w_rotation"] = a_.w_rotation;
   if (!a_.rotation.empty()) c["rotation"] = a_.rotation;
   if (a_.confidence_head) c["confidence_head"] = true;
   if (!a_.point_features.empty()) c["point_features"] = a_.point_features;
@@ -266,7 +274,8 @@ void Fit::load_or_init() {
                    "(or --restart starts over, or --work another folder)",
                    work_.string(), k, old.contains(k) ? old[k].dump() : "(unset)", v.dump());
     // An option the fit was started with and that is not given now (those
-    // written only when set: class balance, rotation, confidence head, point features).
+    // written only when set: class balance, visibility power, rotation weight,
+    // rotation, confidence head, point features).
     for (const auto& [k, v] : old.items())
       PPRNET_CHECK(now.contains(k),
                    "fit: {} was started with {} = {}, not without it: the same options resume "
@@ -640,6 +649,10 @@ void Fit::stage_train() {
         x.insert(x.end(), {"--class-balance", fmt::format("{}", a_.class_balance)});
       if (a_.min_instances > 0)
         x.insert(x.end(), {"--min-instances", std::to_string(a_.min_instances)});
+      if (!std::isnan(a_.visibility_power))
+        x.insert(x.end(), {"--visibility-power", fmt::format("{}", a_.visibility_power)});
+      if (!std::isnan(a_.w_rotation))
+        x.insert(x.end(), {"--w-rotation", fmt::format("{}", a_.w_rotation)});
       if (!a_.rotation.empty()) x.insert(x.end(), {"--rotation", a_.rotation});
       if (a_.confidence_head) x.push_back("--confidence-head");
       if (!a_.point_features.empty()) x.insert(x.end(), {"--point-features", a_.point_features});
@@ -987,6 +1000,11 @@ void Fit::stage_card() {
           (a_.min_instances > 0
                ? fmt::format(", trained on the heaps of {} or more parts only", a_.min_instances)
                : std::string()) +
+          (std::isnan(a_.visibility_power)
+               ? std::string()
+               : fmt::format(", visibility power γ = {}", a_.visibility_power)) +
+          (std::isnan(a_.w_rotation) ? std::string()
+                                     : fmt::format(", rotation loss weight {}", a_.w_rotation)) +
           (a_.rotation.empty() ? std::string()
                                : fmt::format(", rotation output `{}`", a_.rotation)) +
           (a_.confidence_head ? ", with the PPR-Net++ confidence head" : "") +
@@ -1094,6 +1112,14 @@ void setup(CLI::App& root) {
                   "keep every state")
       ->check(CLI::Range(0, 1 << 20))
       ->capture_default_str();
+  cmd->add_option("--visibility-power", a->visibility_power,
+                  "train --visibility-power γ: the pose terms weigh a point by its visibility "
+                  "label^γ (not given: train's 1, the paper's; the L-bracket's recipe: 0)")
+      ->check(CLI::Range(-1.0, 2.0));
+  cmd->add_option("--w-rotation", a->w_rotation,
+                  "train --w-rotation: the rotation loss weight (not given: train's 200, the "
+                  "paper's; the L-bracket's recipe: 400)")
+      ->check(CLI::PositiveNumber);
   cmd->add_flag("--confidence-head", a->confidence_head,
                 "train --confidence-head (PPR-Net++); tune then also picks the fraction of "
                 "confident votes each pose uses (inference.json confidence_select)");

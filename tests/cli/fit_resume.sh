@@ -13,7 +13,8 @@ trap 'kill -9 -- -$(cat "$T/pgid" 2>/dev/null) 2>/dev/null || true; rm -rf "$T"'
 fail() { echo "FAIL: $*" >&2; exit 1; }
 ARGS=(fit --part hex_nut --out "$T/model" --work "$T/work" --train-scenes 12 --val-scenes 3
       --test-scenes 8 --max-instances 6 --hours 0.04 --round-minutes 1 --no-icp --ranks 1
-      --eval-state-every 2 --min-instances 2 --confidence-head --rotation 6d)
+      --eval-state-every 2 --min-instances 2 --visibility-power 0 --w-rotation 400
+      --confidence-head --rotation 6d)
 
 # 1. Start, kill the whole process group once the first training round has
 #    written a checkpoint.
@@ -123,6 +124,12 @@ done
 [ "$N" -gt 0 ] && [ "$N" -lt 12 ] || fail "expected some but not all of the 12 training heaps to hold 2+ parts ($N)"
 grep -q "\"scenes\": $N," "$T/work/run/options.json" || fail "the rounds trained on other than the $N heaps of 2+ parts: $(cat "$T/work/run/options.json")"
 grep -q "heaps of 2 or more parts only" "$T/model/README.md" || fail "the card does not say --min-instances"
+# --visibility-power and --w-rotation (the L-bracket's recipe) reach the
+# rounds' training and the card.
+python3 -c "import json,sys; o=json.load(open(sys.argv[1])); assert o['visibility_power'] == 0 and o['loss_weights']['rotation'] == 400, o" \
+  "$T/work/run/options.json" || fail "the rounds did not get --visibility-power 0 --w-rotation 400"
+grep -q "visibility power γ = 0, rotation loss weight 400" "$T/model/README.md" \
+  || fail "the card does not name the loss options: $(grep 'Preset' "$T/model/README.md")"
 
 # 3. A changed option is refused, naming it; the finished fit is untouched.
 if "$EXE" "${ARGS[@]}" --seed 7 > "$T/out3" 2> "$T/err3"; then
@@ -156,6 +163,9 @@ if "$EXE" "${NOSTRIDE[@]}" > "$T/out9" 2> "$T/err9"; then fail "a fit without --
 grep -q "eval_state_every" "$T/err9" || fail "the refusal does not name eval_state_every: $(cat "$T/err9")"
 if "$EXE" "${NOSTRIDE[@]}" --eval-state-every 3 > "$T/out10" 2> "$T/err10"; then fail "a changed --eval-state-every was accepted"; fi
 grep -q "eval_state_every" "$T/err10" || fail "the refusal does not name eval_state_every: $(cat "$T/err10")"
+without --w-rotation "${ARGS[@]}"
+if "$EXE" "${DROPPED[@]}" > "$T/out15" 2> "$T/err15"; then fail "a fit without --w-rotation resumed one with it"; fi
+grep -q "w_rotation" "$T/err15" || fail "the refusal does not name w_rotation: $(cat "$T/err15")"
 without --min-instances "${ARGS[@]}"
 MININ=("${DROPPED[@]}")
 if "$EXE" "${MININ[@]}" --min-instances 3 > "$T/out11" 2> "$T/err11"; then fail "a changed --min-instances was accepted"; fi

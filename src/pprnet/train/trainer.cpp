@@ -498,6 +498,10 @@ TrainReport train(const TrainOptions& o) {
                       {"world_size", W}, {"seed", o.seed}, {"config", model::to_json(cfg)},
                       {"class_balance", o.class_balance}, {"size_norm", o.size_norm},
                       {"visibility_power", o.visibility_power},
+                      {"loss_weights", {{"translation", o.w_translation},
+                                        {"rotation", o.w_rotation},
+                                        {"visibility", o.w_visibility},
+                                        {"semantic", o.w_semantic}}},
                       {"min_instances", o.samples.min_instances},
                       {"scenes", n}, {"steps_per_epoch", steps_per_epoch}};
     io::write_json_file((run / "options.json").string(), opts_json);
