@@ -81,6 +81,11 @@ if(NOT PPRNET_WITH_TORCH)
 endif()
 add_executable(pprnet ${PPRNET_CLI_SOURCES})
 target_include_directories(pprnet PRIVATE ${PROJECT_SOURCE_DIR}/apps/pprnet)
+# Where `pprnet fit` finds the shipped networks it starts from when run from
+# the build tree (installed: share/pprnet/models beside bin/).
+# (cmd_fit.cpp only: a definition on the target would recompile every command.)
+set_source_files_properties(${PROJECT_SOURCE_DIR}/apps/pprnet/cmd_fit.cpp PROPERTIES
+                            COMPILE_DEFINITIONS PPRNET_SOURCE_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
 target_link_libraries(pprnet PRIVATE ${PPRNET_ALL_MODULES} CLI11::CLI11)
 pprnet_warnings(pprnet)
 # glibc's malloc hands every tensor above its mmap threshold back to the

@@ -75,6 +75,10 @@ struct Args {
   /// takes that network's (the weights decide the width).
   std::string preset = "wide", physics = "default", init_from;
   bool preset_given = false;
+  /// --init-from given (a file, or `none` for random weights). Not given, a
+  /// new fit starts from the shipped network of its preset (shipped_start),
+  /// a resumed one keeps its folder's start.
+  bool init_given = false;
   int batch = 8, ranks = 0;
   double lr = 1e-3;
   double round_minutes = 10;
@@ -185,6 +189,7 @@ class Fit {
   fs::path work_, out_;
   json st_;
   double base_elapsed_ = 0;
+  std::string init_auto_;  ///< the shipped network a new fit starts from (shipped_start)
   Clock::time_point t0_ = Clock::now();
   std::string stage_ = "start", detail_;
   std::string watch_dir_;  ///< data: folder whose gt/ is counted
@@ -238,8 +243,82 @@ json Fit::config() const {
   return c;
 }
 
+/// The shipped network a fit of this preset starts from when --init-from is
+/// not given: the T-pipe's for `wide`, the washer's for `fast` (single-part
+/// networks; a mixed bin grows the semantic branch on them, as an explicit
+/// --init-from does). Session 29: a flanged-bushing fit started from the
+/// T-pipe's wide network had validation AP 0.405 after its first two epochs,
+/// where the session-24 fit from random weights ended its 2 h at 0.448
+/// (docs/training.md, "Where a fit starts"). Searched in $PPRNET_MODELS_DIR, the
+/// installed share/pprnet/models beside bin/, then the source tree's models/.
+/// Empty (and *why says so) when there is none to use.
+std::string shipped_start(const std::string& preset, const std::string& rotation,
+                          std::string* name, std::string* why) {
+  static const std::map<std::string, std::string> kByPreset = {{"wide", "t_pipe"},
+                                                               {"fast", "washer"}};
+  const auto it = kByPreset.find(preset);
+  if (it == kByPreset.end()) {
+    *why = fmt::format("no shipped `{}` network", preset);
+    return {};
+  }
+  *name = it->second;
+  std::vector<fs::path> dirs;
+  if (const char* e = std::getenv("PPRNET_MODELS_DIR"); e != nullptr && *e != 0) dirs.emplace_back(e);
+  dirs.push_back(fs::path(pprnet::cli::self_exe()).parent_path() / ".." / "share" / "pprnet" / "models");
+#ifdef PPRNET_SOURCE_MODELS_DIR
+  dirs.emplace_back(PPRNET_SOURCE_MODELS_DIR);
+#endif
+  for (const auto& d : dirs) {
+    const fs::path f = d / *name / "model.ckpt";
+    std::error_code ec;
+    if (!fs::is_regular_file(f, ec)) continue;
+    const auto cfg = pprnet::model::read_checkpoint_config(f.string());
+    if (cfg.preset != preset) {
+      *why = fmt::format("{} is a `{}` network, not `{}`", f.string(), cfg.preset, preset);
+      return {};
+    }
+    if (!rotation.empty() && rotation != cfg.rotation_output) {
+      *why = fmt::format("--rotation {}: the shipped {} network's rotation head has `{}` output",
+                         rotation, *name, cfg.rotation_output);
+      return {};
+    }
+    // Relative when under the working directory (models/t_pipe/model.ckpt
+    // from the source tree), absolute otherwise.
+    const fs::path abs = fs::weakly_canonical(f);
+    const fs::path rel = abs.lexically_proximate(fs::current_path());
+    return (rel.empty() || *rel.begin() == "..") ? abs.string() : rel.string();
+  }
+  *why = fmt::format("the shipped {} network was not found (models/{}/model.ckpt; set "
+                     "PPRNET_MODELS_DIR)", *name, *name);
+  return {};
+}
+
 void Fit::load_or_init() {
   const fs::path state = work_ / "fit.json";
+  if (a_.init_given && a_.init_from == "none") {
+    a_.init_from.clear();  // random weights, asked for
+  } else if (!a_.init_given) {
+    std::error_code ec;
+    if (!a_.restart && fs::exists(state, ec)) {
+      // A resumed fit keeps the start it was begun with (a fit from before
+      // session 29 without --init-from: random weights).
+      a_.init_from = pprnet::io::read_json_file(state.string())
+                         .value("config", json::object())
+                         .value("init_from", std::string());
+    } else {
+      std::string name, why;
+      a_.init_from = shipped_start(a_.preset, a_.rotation, &name, &why);
+      if (!a_.init_from.empty()) {
+        init_auto_ = name;
+        std::fprintf(stderr,
+                     "fit: starting from the shipped %s network (%s; --init-from none: random "
+                     "weights)\n",
+                     name.c_str(), a_.init_from.c_str());
+      } else {
+        std::fprintf(stderr, "fit: starting from random weights (%s)\n", why.c_str());
+      }
+    }
+  }
   if (!a_.init_from.empty()) {
     // The weights decide the network: train --init-from builds the file's
     // config whatever --preset says, so a --preset that differs is an error
@@ -291,8 +370,10 @@ void Fit::load_or_init() {
     const auto names = pprnet::model::preset_names();  // (a custom network has none to give)
     if (!a_.preset_given && std::find(names.begin(), names.end(), a_.preset) != names.end())
       a_.command += " --preset " + a_.preset;
+    if (!a_.init_given) a_.command += " --init-from " + (a_.init_from.empty() ? "none" : a_.init_from);
     st_ = {{"version", 1}, {"config", config()}, {"elapsed_s", 0.0}, {"stage", "data"},
            {"rounds", json::array()}, {"stage_s", json::object()}, {"command", a_.command}};
+    if (!init_auto_.empty()) st_["init_shipped"] = init_auto_;
   }
 }
 
@@ -917,8 +998,18 @@ void Fit::stage_card() {
   md += fmt::format("Object(s): {}. {} class(es).\n\n", what,
                     a_.parts.empty() ? 1 : a_.parts.size());
   md += fmt::format(
-      "**Wall time, from nothing to this card: {}** (budget {:.2f} h) on this machine "
+      "**Wall time, {}: {}** (budget {:.2f} h) on this machine "
       "({} cores; `pprnet fit` with {} training rank(s)).\n\n",
+      // Not "from nothing" when the weights came from another model, even
+      // the shipped default start: the part's data and training are this
+      // fit's, but the network had learnt on another part.
+      a_.init_from.empty() ? std::string("from nothing to this card")
+      : st_.contains("init_shipped")
+          ? fmt::format("from the part to this card (the network started from the shipped {} "
+                        "network's weights)",
+                        st_.value("init_shipped", std::string()))
+          : std::string("from the part to this card (the network started from `--init-from`'s "
+                        "weights)"),
       hms(elapsed()), a_.hours, ::sysconf(_SC_NPROCESSORS_ONLN), ranks());
   md += "| stage | wall time |\n|---|---|\n";
   for (const char* k : {"data", "train", "tune", "eval"})
@@ -994,7 +1085,12 @@ void Fit::stage_card() {
           ? fmt::format("decayed 0.7× every {} epochs from the third round on",
                         st_.value("decay_epochs", 0))
           : std::string("not decayed (the fit ended within two rounds)"),
-      (a_.init_from.empty() ? "" : fmt::format(", started from `{}`", a_.init_from)) +
+      (a_.init_from.empty()
+           ? std::string(", from random weights")
+           : st_.contains("init_shipped")
+                 ? fmt::format(", started from the shipped {} network (`{}`, fit's default start)",
+                               st_.value("init_shipped", std::string()), a_.init_from)
+                 : fmt::format(", started from `{}`", a_.init_from)) +
           (a_.class_balance > 0 ? fmt::format(", class balance α = {}", a_.class_balance)
                                 : std::string()) +
           (a_.min_instances > 0
@@ -1095,8 +1191,11 @@ void setup(CLI::App& root) {
       ->check(CLI::IsMember(pprnet::model::preset_names()))
       ->capture_default_str();
   cmd->add_option("--physics", a->physics, "generate --physics")->capture_default_str();
-  cmd->add_option("--init-from", a->init_from, "Start from this checkpoint's weights")
-      ->check(CLI::ExistingFile);
+  cmd->add_option("--init-from", a->init_from,
+                  "Start from this checkpoint's weights, or `none`: random weights (default: "
+                  "the shipped network of the preset, the T-pipe's for wide, the washer's for "
+                  "fast; a resumed fit keeps its own)")
+      ->check(CLI::IsMember({"none"}) | CLI::ExistingFile);
   cmd->add_option("--batch", a->batch, "Samples per step and rank")
       ->check(CLI::Range(2, 256))
       ->capture_default_str();
@@ -1141,6 +1240,7 @@ void setup(CLI::App& root) {
   cmd->callback([a, cmd] {
     Args x = *a;
     x.preset_given = cmd->get_option("--preset")->count() > 0;
+    x.init_given = cmd->get_option("--init-from")->count() > 0;
     for (const auto* o : cmd->get_options()) {
       if (o->count() == 0 || o->get_name() == "--help" || o->get_name() == "--restart") continue;
       for (const auto& v : o->results())

@@ -27,6 +27,10 @@ for _ in $(seq 1 600); do
   sleep 0.2
 done
 [ -f "$T/work/run/last.ckpt" ] || fail "no checkpoint after 120 s"
+# Without --init-from a fit starts from the shipped network of its preset,
+# unless that network cannot take the options (its rotation head is Euler's).
+grep -q "fit: starting from random weights (--rotation 6d: the shipped washer network's rotation head has \`euler\` output)" "$T/err1" \
+  || fail "the fit did not say why it starts from random weights: $(head -3 "$T/err1")"
 kill -9 -- "-$pid"
 wait "$pid" 2>/dev/null || true
 grep -q '"stage": "train"' "$T/work/fit.json" || fail "killed outside the train stage: $(cat "$T/work/fit.json")"
@@ -124,6 +128,9 @@ done
 [ "$N" -gt 0 ] && [ "$N" -lt 12 ] || fail "expected some but not all of the 12 training heaps to hold 2+ parts ($N)"
 grep -q "\"scenes\": $N," "$T/work/run/options.json" || fail "the rounds trained on other than the $N heaps of 2+ parts: $(cat "$T/work/run/options.json")"
 grep -q "heaps of 2 or more parts only" "$T/model/README.md" || fail "the card does not say --min-instances"
+grep -q "from random weights" "$T/model/README.md" || fail "the card does not say where the training started"
+grep -q 'Reproduce: `pprnet fit .* --init-from none`' "$T/model/README.md" \
+  || fail "the card's command does not name the start: $(grep Reproduce "$T/model/README.md")"
 # --visibility-power and --w-rotation (the L-bracket's recipe) reach the
 # rounds' training and the card.
 python3 -c "import json,sys; o=json.load(open(sys.argv[1])); assert o['visibility_power'] == 0 and o['loss_weights']['rotation'] == 400, o" \
@@ -197,4 +204,34 @@ done
 kill -9 -- "-$pid" 2>/dev/null || true
 wait "$pid" 2>/dev/null || true
 grep -q '"preset": "wide"' "$T/w7/fit.json" || fail "a new fit's default preset is not wide: $(head -c 400 "$T/w7/fit.json")"
+# Without --rotation the new fit starts from the shipped wide network (the
+# T-pipe's); resumed without --init-from it keeps that start; --init-from
+# none is random weights. (Each stopped once its state is written.)
+# started_state ERR PATTERN ARGS...: runs the fit until its fit.json exists
+# and its console (ERR) holds PATTERN.
+started_state() {
+  local err=$1 pat=$2 pid
+  shift 2
+  setsid "$EXE" "$@" > /dev/null 2> "$err" &
+  pid=$!
+  echo "$pid" > "$T/pgid"
+  for _ in $(seq 1 300); do
+    [ -s "$T/w8/fit.json" ] && grep -q -- "$pat" "$err" && break
+    sleep 0.1
+  done
+  kill -9 -- "-$pid" 2>/dev/null || true
+  wait "$pid" 2>/dev/null || true
+}
+without --rotation "${M7[@]}"
+M8=()
+for a in "${DROPPED[@]}"; do [ "$a" = "$T/w7" ] && M8+=("$T/w8") || M8+=("$a"); done
+started_state "$T/err16" "fit: starting from" "${M8[@]}"
+grep -q '"init_shipped": "t_pipe"' "$T/w8/fit.json" && grep -q '"init_from": "[^"]*t_pipe/model.ckpt"' "$T/w8/fit.json" \
+  || fail "a new fit did not start from the shipped T-pipe network: $(head -c 600 "$T/w8/fit.json")"
+grep -q "fit: starting from the shipped t_pipe network" "$T/err16" || fail "the fit did not say where it starts: $(head -3 "$T/err16")"
+started_state "$T/err17" "fit: resuming" "${M8[@]}"
+grep -q "fit: resuming" "$T/err17" || fail "the fit started from the shipped network did not resume: $(head -3 "$T/err17")"
+rm -rf "$T/w8"
+started_state "$T/err18" "fit \[data" "${M8[@]}" --init-from none
+grep -q '"init_from": ""' "$T/w8/fit.json" || fail "--init-from none did not start from random weights: $(head -c 600 "$T/w8/fit.json")"
 echo "fit_resume: ok"
