@@ -52,11 +52,12 @@ grep -q '"class_name"' "$T"/pred/*.json \
 # keeps the resumable checkpoint.
 "$EXE" model info --json "$T/model/model.ckpt" > "$T/info.json" || fail "model info failed"
 grep -q '"optimizer": false' "$T/info.json" || fail "model.ckpt still carries the optimiser state"
-"$EXE" model info --json "$T/work/best-ap.ckpt" | grep -q '"optimizer": true' \
-  || fail "the work folder lost its resumable checkpoint"
+"$EXE" model info --json "$T/work/best-ap.ckpt" > "$T/info-best.json" || fail "model info failed"
+grep -q '"optimizer": true' "$T/info-best.json" || fail "the work folder lost its resumable checkpoint"
 # Its one-line description says what the network reads besides xyz.
-"$EXE" model info "$T/model/model.ckpt" | grep -q "point features normals (64 neighbours)" \
-  || fail "model info does not name the point features: $("$EXE" model info "$T/model/model.ckpt")"
+"$EXE" model info "$T/model/model.ckpt" > "$T/info.txt" || fail "model info failed"
+grep -q "point features normals (64 neighbours)" "$T/info.txt" \
+  || fail "model info does not name the point features: $(cat "$T/info.txt")"
 # The weights decide the width: the card names the washer's preset, and a
 # --preset that differs from the checkpoint's network is refused before
 # anything is written.

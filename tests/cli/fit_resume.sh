@@ -52,9 +52,9 @@ grep -q '"stage": "done"' "$T/work/fit.json" || fail "fit.json not done"
 grep -q "Wall time, from nothing to this card" "$T/model/README.md" || fail "card without wall time"
 # 8 test scenes of 6-part cycles recorded every 2nd drop are three piles
 # (states 2, 4, 6): the test AP has its interval over them.
-ls "$T/work/test/gt" | grep -q '^test_0002_004' || fail "no third test pile: $(ls "$T/work/test/gt")"
-! ls "$T/work/test/gt" | grep -Eq '_00[135]\.json$' || fail "odd states recorded: $(ls "$T/work/test/gt")"
-ls "$T/work/train/gt" | grep -q '_001\.json$' || fail "the training heaps lost their odd states"
+compgen -G "$T/work/test/gt/test_0002_004*" > /dev/null || fail "no third test pile: $(ls "$T/work/test/gt")"
+! compgen -G "$T/work/test/gt/*_00[135].json" > /dev/null || fail "odd states recorded: $(ls "$T/work/test/gt")"
+compgen -G "$T/work/train/gt/*_001.json" > /dev/null || fail "the training heaps lost their odd states"
 grep -Eq '\| empty-bin \(what a user has\) \| [0-9.]+ \(95 %: [0-9.]+–[0-9.]+ over 3 piles\)' "$T/model/README.md" \
   || fail "no interval over the test piles: $(grep 'what a user has' "$T/model/README.md")"
 grep -q "test AP (empty-bin)" "$T/out2" || fail "no summary: $(cat "$T/out2")"
