@@ -189,7 +189,6 @@ class Fit {
   fs::path work_, out_;
   json st_;
   double base_elapsed_ = 0;
-  std::string init_auto_;  ///< the shipped network a new fit starts from (shipped_start)
   Clock::time_point t0_ = Clock::now();
   std::string stage_ = "start", detail_;
   std::string watch_dir_;  ///< data: folder whose gt/ is counted
@@ -295,28 +294,29 @@ std::string shipped_start(const std::string& preset, const std::string& rotation
 
 void Fit::load_or_init() {
   const fs::path state = work_ / "fit.json";
+  // The folder's state, read once: a resume (not --restart) checks the
+  // options against it and keeps its start.
+  std::error_code ec;
+  const bool resuming = !a_.restart && fs::exists(state, ec);
+  json saved = resuming ? pprnet::io::read_json_file(state.string()) : json();
+  std::string shipped;  // the shipped network a new fit starts from (shipped_start)
   if (a_.init_given && a_.init_from == "none") {
     a_.init_from.clear();  // random weights, asked for
+  } else if (!a_.init_given && resuming) {
+    // A resumed fit keeps the start it was begun with (a fit from before
+    // session 29 without --init-from: random weights).
+    a_.init_from = saved.value("config", json::object()).value("init_from", std::string());
   } else if (!a_.init_given) {
-    std::error_code ec;
-    if (!a_.restart && fs::exists(state, ec)) {
-      // A resumed fit keeps the start it was begun with (a fit from before
-      // session 29 without --init-from: random weights).
-      a_.init_from = pprnet::io::read_json_file(state.string())
-                         .value("config", json::object())
-                         .value("init_from", std::string());
+    std::string why;
+    a_.init_from = shipped_start(a_.preset, a_.rotation, &shipped, &why);
+    if (!a_.init_from.empty()) {
+      std::fprintf(stderr,
+                   "fit: starting from the shipped %s network (%s; --init-from none: random "
+                   "weights)\n",
+                   shipped.c_str(), a_.init_from.c_str());
     } else {
-      std::string name, why;
-      a_.init_from = shipped_start(a_.preset, a_.rotation, &name, &why);
-      if (!a_.init_from.empty()) {
-        init_auto_ = name;
-        std::fprintf(stderr,
-                     "fit: starting from the shipped %s network (%s; --init-from none: random "
-                     "weights)\n",
-                     name.c_str(), a_.init_from.c_str());
-      } else {
-        std::fprintf(stderr, "fit: starting from random weights (%s)\n", why.c_str());
-      }
+      shipped.clear();
+      std::fprintf(stderr, "fit: starting from random weights (%s)\n", why.c_str());
     }
   }
   if (!a_.init_from.empty()) {
@@ -335,8 +335,8 @@ void Fit::load_or_init() {
     fs::remove_all(work_);
   }
   fs::create_directories(work_ / "logs");
-  if (fs::exists(state)) {
-    st_ = pprnet::io::read_json_file(state.string());
+  if (resuming) {
+    st_ = std::move(saved);
     const json old = st_.value("config", json::object());
     const std::string was = old.value("preset", a_.preset);
     if (!a_.preset_given && a_.init_from.empty() && was != a_.preset) {
@@ -373,7 +373,7 @@ void Fit::load_or_init() {
     if (!a_.init_given) a_.command += " --init-from " + (a_.init_from.empty() ? "none" : a_.init_from);
     st_ = {{"version", 1}, {"config", config()}, {"elapsed_s", 0.0}, {"stage", "data"},
            {"rounds", json::array()}, {"stage_s", json::object()}, {"command", a_.command}};
-    if (!init_auto_.empty()) st_["init_shipped"] = init_auto_;
+    if (!shipped.empty()) st_["init_shipped"] = shipped;
   }
 }
 
